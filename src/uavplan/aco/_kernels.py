@@ -1,0 +1,398 @@
+"""Numba kernels of the planners: ant walk, pheromone update, candidates, reverse Dijkstra.
+
+They take only arrays and scalars. Each has a slow, obvious twin in ``tests/naive.py``
+that must agree with it exactly on the same inputs and random draws.
+
+Conventions: node ``n`` has mesh coordinates ``(n % nx, n // nx)``; direction ``d`` is
+one of 8 headings counter-clockwise from east; ``neighbor[n, d]`` is -1 off the mesh;
+``cost[n, d]`` is ``inf`` where there is no edge. A heading of -1 means "no heading yet"
+(the first move is free). ``turn`` is the largest heading change in 45-degree steps.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit, prange
+
+HEUR_PAPER = 0
+HEUR_COST_TO_GO = 1
+
+RULE_BELOW_MEAN = 0
+RULE_ITERATION_BEST = 1
+RULE_GLOBAL_BEST = 2
+RULE_ALL = 3
+
+# direction of a step (dx, dy), indexed by (dy + 1) * 3 + (dx + 1); 8 marks "no step"
+DIR_OF = np.array([5, 6, 7, 4, 8, 0, 3, 2, 1], dtype=np.int64)
+
+
+@njit(cache=True, inline="always")
+def _pow(x, a):
+    if a == 1.0:
+        return x
+    if a == 2.0:
+        return x * x
+    if a == 3.0:
+        return x * x * x
+    if a == 0.0:
+        return 1.0
+    return x**a
+
+
+@njit(cache=True, inline="always")
+def _turn_ok(d_from, d_to, turn):
+    if d_from < 0:
+        return True
+    diff = (d_to - d_from) % 8
+    return min(diff, 8 - diff) <= turn
+
+
+@njit(cache=True, inline="always")
+def _step_dir(a, b, nx):
+    dx = b % nx - a % nx
+    dy = b // nx - a // nx
+    return DIR_OF[(dy + 1) * 3 + dx + 1]
+
+
+@njit(cache=True, parallel=True)
+def walk_colonies(
+    neighbor,
+    cost,
+    nx,
+    spacing,
+    starts,
+    heads,
+    targets,
+    heuristic,
+    ctg,
+    ctg_slot,
+    eps,
+    tau_e,
+    other_p,
+    n_uav,
+    alpha,
+    beta,
+    turn,
+    draws,
+    visited,
+    stamp0,
+    paths,
+    lens,
+    costs,
+):
+    """One iteration of every colony's ants (Eq. 11), colonies in parallel.
+
+    ``draws[c, a, k]`` in [0, 1) picks ant ``a``'s ``k``-th move. Writes ``paths[c, a]``
+    (nodes), ``lens[c, a]`` (nodes walked) and ``costs[c, a]`` (path cost, ``inf`` for a
+    dead ant: one with no allowed move or out of steps).
+    """
+    n_col, n_ant, max_steps = draws.shape
+    coupled = n_uav > 1
+    for c in prange(n_col):
+        w = np.empty(8)
+        opt = np.empty(8, dtype=np.int64)
+        val = np.empty(8)
+        target = targets[c]
+        tx = (target % nx) * spacing
+        ty = (target // nx) * spacing
+        slot = ctg_slot[c]
+        for a in range(n_ant):
+            stamp = stamp0 + a + 1
+            s = starts[c]
+            hd = heads[c]
+            visited[c, s] = stamp
+            paths[c, a, 0] = s
+            total_cost = 0.0
+            k = 0
+            alive = True
+            while s != target:
+                if k == max_steps:
+                    alive = False
+                    break
+                m = 0
+                best = np.inf
+                for d in range(8):
+                    u = neighbor[s, d]
+                    if u < 0 or visited[c, u] == stamp or not _turn_ok(hd, d, turn):
+                        continue
+                    if heuristic == HEUR_COST_TO_GO:
+                        v = cost[s, d] + ctg[slot, u, d]
+                        if not v < np.inf:
+                            continue
+                        val[m] = v
+                        if v < best:
+                            best = v
+                    opt[m] = d
+                    m += 1
+                if m == 0:
+                    alive = False
+                    break
+                total = 0.0
+                for i in range(m):
+                    d = opt[i]
+                    u = neighbor[s, d]
+                    if heuristic == HEUR_COST_TO_GO:
+                        eta = 1.0 / (val[i] - best + eps)
+                    else:
+                        dist = np.hypot((u % nx) * spacing - tx, (u // nx) * spacing - ty)
+                        eta = 1.0 / (max(cost[s, d], 1e-12) * max(dist, 0.5 * spacing))
+                    tau = np.float64(tau_e[c, s, d])
+                    if coupled:
+                        tau = tau * (n_uav - 1) / max(np.float64(other_p[c, u]), 1e-30)
+                    total += _pow(tau, alpha) * _pow(eta, beta)
+                    w[i] = total
+                r = draws[c, a, k] * total
+                pick = m - 1
+                for i in range(m):
+                    if w[i] > r:
+                        pick = i
+                        break
+                d = opt[pick]
+                u = neighbor[s, d]
+                total_cost += cost[s, d]
+                k += 1
+                paths[c, a, k] = u
+                visited[c, u] = stamp
+                s = u
+                hd = d
+            lens[c, a] = k + 1
+            costs[c, a] = total_cost if alive else np.inf
+
+
+@njit(cache=True, parallel=True)
+def update_pheromone(
+    tau_e,
+    tau_p,
+    paths,
+    lens,
+    costs,
+    cand_paths,
+    cand_lens,
+    cand_costs,
+    nx,
+    rho,
+    q,
+    tau_min,
+    tau_max,
+    rule,
+    clamp,
+):
+    """Evaporate, deposit ``Q / J_k`` on edges and nodes (Eqs. 12-17), clamp (Eq. 18).
+
+    ``rule``: below-mean (the paper's rule 1), iteration-best, global-best (the colony's
+    best candidate so far) or all ants (Ant System). Dead ants never deposit.
+    """
+    n_col, n_ant = costs.shape
+    keep = np.float32(1.0 - rho)
+    for c in prange(n_col):
+        tau_e[c] *= keep
+        tau_p[c] *= keep
+        n_alive = 0
+        mean = 0.0
+        best = np.inf
+        best_a = -1
+        for a in range(n_ant):
+            if costs[c, a] < np.inf:
+                n_alive += 1
+                mean += costs[c, a]
+                if costs[c, a] < best:
+                    best = costs[c, a]
+                    best_a = a
+        if rule == RULE_GLOBAL_BEST:
+            if cand_costs[c, 0] < np.inf:
+                _deposit(tau_e[c], tau_p[c], cand_paths[c, 0], cand_lens[c, 0],
+                         q / max(cand_costs[c, 0], 1e-12), nx)
+        elif n_alive > 0:
+            mean /= n_alive
+            for a in range(n_ant):
+                j = costs[c, a]
+                if not j < np.inf:
+                    continue
+                if rule == RULE_ITERATION_BEST and a != best_a:
+                    continue
+                if rule == RULE_BELOW_MEAN and j > mean:
+                    continue
+                _deposit(tau_e[c], tau_p[c], paths[c, a], lens[c, a], q / max(j, 1e-12), nx)
+        if clamp:
+            lo = np.float32(tau_min)
+            hi = np.float32(tau_max)
+            te = tau_e[c]
+            tp = tau_p[c]
+            for i in range(te.shape[0]):
+                for d in range(8):
+                    te[i, d] = min(max(te[i, d], lo), hi)
+                tp[i] = min(max(tp[i], lo), hi)
+
+
+@njit(cache=True, inline="always")
+def _deposit(te, tp, path, n, amount, nx):
+    amt = np.float32(amount)
+    for k in range(n):
+        u = path[k]
+        tp[u] += amt
+        if k + 1 < n:
+            te[u, _step_dir(u, path[k + 1], nx)] += amt
+
+
+@njit(cache=True, parallel=True)
+def keep_candidates(paths, lens, costs, cand_paths, cand_lens, cand_costs):
+    """Merge this iteration's living ants into each colony's cheapest distinct paths."""
+    n_col, n_ant = costs.shape
+    n_keep = cand_costs.shape[1]
+    for c in prange(n_col):
+        for a in range(n_ant):
+            j = costs[c, a]
+            if not j < cand_costs[c, n_keep - 1]:
+                continue
+            n = lens[c, a]
+            dup = False
+            for k in range(n_keep):
+                if cand_lens[c, k] == n and cand_costs[c, k] == j:
+                    same = True
+                    for i in range(n):
+                        if cand_paths[c, k, i] != paths[c, a, i]:
+                            same = False
+                            break
+                    if same:
+                        dup = True
+                        break
+            if dup:
+                continue
+            pos = n_keep - 1
+            while pos > 0 and cand_costs[c, pos - 1] > j:
+                cand_costs[c, pos] = cand_costs[c, pos - 1]
+                cand_lens[c, pos] = cand_lens[c, pos - 1]
+                cand_paths[c, pos] = cand_paths[c, pos - 1]
+                pos -= 1
+            cand_costs[c, pos] = j
+            cand_lens[c, pos] = n
+            cand_paths[c, pos, :n] = paths[c, a, :n]
+
+
+# -- exact search on (node, heading) states ----------------------------------------------------
+
+
+@njit(cache=True)
+def _heap_push(keys, items, size, key, item):
+    i = size
+    while i > 0:
+        p = (i - 1) >> 1
+        if keys[p] < key or (keys[p] == key and items[p] <= item):
+            break
+        keys[i] = keys[p]
+        items[i] = items[p]
+        i = p
+    keys[i] = key
+    items[i] = item
+    return size + 1
+
+
+@njit(cache=True)
+def _heap_pop(keys, items, size):
+    """Remove the smallest (key, item) into slot ``size - 1``; return the new size."""
+    size -= 1
+    key = keys[size]
+    item = items[size]
+    top_key = keys[0]
+    top_item = items[0]
+    i = 0
+    while True:
+        c = 2 * i + 1
+        if c >= size:
+            break
+        k1, k0 = keys[c + 1], keys[c]
+        if c + 1 < size and (k1 < k0 or (k1 == k0 and items[c + 1] < items[c])):
+            c += 1
+        if key < keys[c] or (key == keys[c] and item <= items[c]):
+            break
+        keys[i] = keys[c]
+        items[i] = items[c]
+        i = c
+    keys[i] = key
+    items[i] = item
+    keys[size] = top_key
+    items[size] = top_item
+    return size
+
+
+@njit(cache=True)
+def cost_to_go(neighbor, cost, target, turn, blocked):
+    """Reverse Dijkstra over (node, incoming heading) states.
+
+    Returns ``ctg[u, a]``: the least cost from ``u`` to ``target`` for a UAV that reached
+    ``u`` with heading ``a``, obeying the turning rule (``inf`` where none exists). Nodes
+    with ``blocked[u]`` set may not be entered (the target never counts as blocked).
+    Revisits are not excluded; callers check the extracted path.
+    """
+    n = neighbor.shape[0]
+    ctg = np.full((n, 8), np.inf)
+    done = np.zeros((n, 8), dtype=np.bool_)
+    # each settled state pushes at most 2 * turn + 1 others: this never overflows
+    cap = 8 * n * (2 * min(turn, 4) + 1) + 8
+    keys = np.empty(cap)
+    items = np.empty(cap, dtype=np.int64)
+    size = 0
+    for a in range(8):
+        ctg[target, a] = 0.0
+        size = _heap_push(keys, items, size, 0.0, target * 8 + a)
+    while size > 0:
+        size = _heap_pop(keys, items, size)
+        g = keys[size]
+        item = items[size]
+        v = item // 8
+        b = item % 8
+        if done[v, b]:
+            continue
+        done[v, b] = True
+        u = neighbor[v, (b + 4) % 8]
+        if u < 0 or u == target or blocked[u]:
+            continue
+        gu = g + cost[u, b]
+        if not gu < np.inf:
+            continue
+        for a in range(8):
+            if _turn_ok(a, b, turn) and gu < ctg[u, a]:
+                ctg[u, a] = gu
+                size = _heap_push(keys, items, size, gu, u * 8 + a)
+    return ctg
+
+
+@njit(cache=True)
+def descend(neighbor, cost, ctg, start, head, target, turn, max_len):
+    """Follow ``ctg`` greedily from ``start`` (heading ``head``) to the target.
+
+    Returns the nodes of the path (empty when the target cannot be reached). Ties go to the
+    lowest direction index, so the path is deterministic.
+    """
+    path = np.empty(max_len, dtype=np.int64)
+    path[0] = start
+    n = 1
+    s = start
+    hd = head
+    while s != target:
+        best = np.inf
+        best_d = -1
+        for d in range(8):
+            u = neighbor[s, d]
+            if u < 0 or not _turn_ok(hd, d, turn):
+                continue
+            v = cost[s, d] + ctg[u, d]
+            if v < best:
+                best = v
+                best_d = d
+        if best_d < 0 or n == max_len:
+            return path[:0]
+        s = neighbor[s, best_d]
+        hd = best_d
+        path[n] = s
+        n += 1
+    return path[:n]
+
+
+@njit(cache=True, parallel=True)
+def cost_to_go_many(neighbor, cost, targets, turn, blocked):
+    """:func:`cost_to_go` towards each of ``targets`` (in parallel), as float32 ``(T, n, 8)``."""
+    out = np.empty((targets.shape[0], neighbor.shape[0], 8), dtype=np.float32)
+    for k in prange(targets.shape[0]):
+        out[k] = cost_to_go(neighbor, cost, targets[k], turn, blocked).astype(np.float32)
+    return out

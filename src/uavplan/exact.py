@@ -1,0 +1,134 @@
+"""Exact planning on the turn-constrained mesh, and the prioritized multi-UAV baseline.
+
+The optimal single-UAV path is found by a reverse Dijkstra over (node, heading) states
+(:func:`uavplan.aco._kernels.cost_to_go`) followed by a greedy descent. A walk in that
+state graph may revisit a node (a loop that turns the UAV round); when it does, a
+depth-first branch and bound over simple paths, bounded by the same cost-to-go, finds the
+best path without revisits.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from .aco import _kernels as K
+
+__all__ = ["optimal_path", "prioritized", "priority_order"]
+
+
+def optimal_path(mesh, start, heading, target, turn, blocked=None) -> np.ndarray:
+    """The cheapest simple path from ``start`` (with ``heading``, -1 free) to ``target``.
+
+    Returns its nodes, or an empty array when the target cannot be reached. Nodes with
+    ``blocked`` set are avoided (except the start and the target).
+    """
+    start, target = int(start), int(target)
+    if start == target:
+        return np.array([start], dtype=np.int64)
+    if blocked is None:
+        blocked = np.zeros(mesh.n_nodes, dtype=np.bool_)
+    ctg = K.cost_to_go(mesh.neighbor, mesh.cost, target, turn, blocked)
+    path = K.descend(mesh.neighbor, mesh.cost, ctg, start, int(heading), target, turn, mesh.n_nodes)
+    if len(path) == 0 or len(np.unique(path)) == len(path):
+        return path
+    return _simple_bnb(mesh.neighbor, mesh.cost, ctg, start, int(heading), target, turn,
+                       blocked, 5_000_000)
+
+
+@njit(cache=True)
+def _simple_bnb(neighbor, cost, ctg, start, head, target, turn, blocked, budget):
+    """Depth-first branch and bound over simple paths, moves tried cheapest-first."""
+    n = neighbor.shape[0]
+    visited = np.zeros(n, dtype=np.bool_)
+    path = np.empty(n, dtype=np.int64)
+    dirs = np.empty(n, dtype=np.int64)
+    # per depth: the sorted moves still to try
+    order = np.empty((n, 8), dtype=np.int64)
+    n_opt = np.zeros(n, dtype=np.int64)
+    nxt = np.zeros(n, dtype=np.int64)
+    g = np.zeros(n + 1)
+    best = np.inf
+    best_path = np.empty(0, dtype=np.int64)
+    path[0] = start
+    dirs[0] = head
+    visited[start] = True
+    depth = 0
+    expanded = 0
+    fresh = True
+    while depth >= 0 and expanded < budget:
+        s = path[depth]
+        if fresh:
+            expanded += 1
+            m = 0
+            keys = np.empty(8)
+            for d in range(8):
+                u = neighbor[s, d]
+                if u < 0 or visited[u] or (blocked[u] and u != target):
+                    continue
+                if not K._turn_ok(dirs[depth], d, turn):
+                    continue
+                f = g[depth] + cost[s, d] + ctg[u, d]
+                if not f < best:
+                    continue
+                j = m
+                while j > 0 and keys[j - 1] > f:
+                    keys[j] = keys[j - 1]
+                    order[depth, j] = order[depth, j - 1]
+                    j -= 1
+                keys[j] = f
+                order[depth, j] = d
+                m += 1
+            n_opt[depth] = m
+            nxt[depth] = 0
+            fresh = False
+        if nxt[depth] == n_opt[depth]:
+            visited[s] = depth == 0
+            depth -= 1
+            continue
+        d = order[depth, nxt[depth]]
+        nxt[depth] += 1
+        u = neighbor[s, d]
+        gu = g[depth] + cost[s, d]
+        if not gu + ctg[u, d] < best:
+            continue
+        if u == target:
+            best = gu
+            best_path = np.empty(depth + 2, dtype=np.int64)
+            best_path[: depth + 1] = path[: depth + 1]
+            best_path[depth + 1] = u
+            continue
+        depth += 1
+        path[depth] = u
+        dirs[depth] = d
+        g[depth] = gu
+        visited[u] = True
+        fresh = True
+    return best_path
+
+
+def priority_order(mesh, starts, targets) -> list[int]:
+    """Longest straight-line trip first (it has the fewest good alternatives); ties by index."""
+    dist = np.hypot(*(mesh.xy(np.asarray(targets)) - mesh.xy(np.asarray(starts))).T)
+    return sorted(range(len(starts)), key=lambda i: (-dist[i], i))
+
+
+def prioritized(mesh, starts, heads, targets, turn: int) -> list[np.ndarray]:
+    """Plan UAVs optimally one after another, each avoiding the nodes of those before it.
+
+    The nodes of already-planned UAVs are forbidden, except common starts and common
+    targets. A UAV that cannot reach its target that way gets its unconstrained optimum
+    (and the shared nodes are reported as conflicts).
+    """
+    blocked = np.zeros(mesh.n_nodes, dtype=np.bool_)
+    paths: list[np.ndarray] = [np.empty(0, dtype=np.int64)] * len(starts)
+    for i in priority_order(mesh, starts, targets):
+        mask = blocked.copy()
+        mask[int(starts[i])] = False
+        mask[int(targets[i])] = False
+        path = optimal_path(mesh, starts[i], heads[i], targets[i], turn, mask)
+        if len(path) == 0:
+            path = optimal_path(mesh, starts[i], heads[i], targets[i], turn)
+        paths[i] = path
+        blocked[path] = True
+    return paths

@@ -1,0 +1,271 @@
+"""The thin wiring of a team plan: mesh -> planner -> smoother -> coordination decider.
+
+``plan_team`` is to uavplan what ``minimize`` is to pymoo: it builds nothing itself but
+hands the scenario's pieces to the planner, the smoother and the decider, and wraps their
+answers in a :class:`~uavplan.results.TeamPlan`.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import exact
+from .aco import AntColonies
+from .aco import _kernels as K
+from .coordination import Option, crossings, decide, shared_nodes
+from .mesh import Mesh, turn_steps
+from .results import Candidate, TeamPlan, UavPlan
+from .scenario import Scenario, Uav
+from .smoothing import smooth_path
+from .threats import segment_threat_cost
+
+__all__ = ["Departure", "plan_team", "make_candidate", "min_separation_km"]
+
+
+@dataclass(frozen=True)
+class Departure:
+    """Where and when a UAV's next plan begins.
+
+    ``node`` is the mesh node the plan starts from, ``heading`` the direction of the move
+    that reached it (-1: free), ``point_km`` the exact position when it is not the node
+    itself, and ``offset_s`` the mission time at which the UAV is there.
+    """
+
+    node: int
+    heading: int = -1
+    point_km: tuple[float, float] | None = None
+    offset_s: float = 0.0
+
+
+def make_candidate(
+    mesh: Mesh,
+    nodes: np.ndarray,
+    start_km: tuple[float, float] | None,
+    target_km: tuple[float, float],
+    min_radius_km: float,
+) -> Candidate:
+    """Waypoints (exact ends kept), length, cost (SPEC §2) and smoothed trajectory of a path."""
+    pts = mesh.xy(nodes).astype(float)
+    dirs = [mesh.direction(int(a), int(b)) for a, b in zip(nodes[:-1], nodes[1:], strict=True)]
+    threat = float(sum(mesh.threat_cost[int(n), d] for n, d in zip(nodes[:-1], dirs, strict=True)))
+    length = float(sum(mesh.step_km[d] for d in dirs))
+    ends = []
+    if start_km is not None and np.any(np.abs(pts[0] - start_km) > 1e-9):
+        pts = np.vstack([start_km, pts])
+        ends.append((pts[0], pts[1]))
+    if np.any(np.abs(pts[-1] - target_km) > 1e-9):
+        pts = np.vstack([pts, target_km])
+        ends.append((pts[-2], pts[-1]))
+    for p, q in ends:
+        threat += float(segment_threat_cost(p, q, mesh.threats)[0])
+        length += float(np.hypot(*(q - p)))
+    f = mesh.threat_weight
+    return Candidate(
+        nodes=np.asarray(nodes, dtype=np.int64),
+        waypoints_km=pts,
+        length_km=length,
+        cost=f * threat + (1 - f) * length,
+        threat=threat,
+        trajectory=smooth_path(pts, min_radius_km),
+    )
+
+
+def _node_paths(scenario, mesh, uavs, deps, targets, algorithm, seed, colonies, deadline):
+    """Candidate node paths per UAV, convergence, dead ants and whether time ran out."""
+    p = scenario.planner
+    turn = turn_steps(p.max_turn_deg)
+    starts = np.array([d.node for d in deps], dtype=np.int64)
+    heads = np.array([d.heading for d in deps], dtype=np.int64)
+    if algorithm in ("exact", "prioritized"):
+        if algorithm == "exact":
+            paths = [exact.optimal_path(mesh, s, h, t, turn)
+                     for s, h, t in zip(starts, heads, targets, strict=True)]
+        else:
+            paths = exact.prioritized(mesh, starts, heads, targets, turn)
+        conv = {u.id: [_mesh_cost(mesh, q)] if len(q) else []
+                for u, q in zip(uavs, paths, strict=True)}
+        return [[q] if len(q) else [] for q in paths], conv, [0] * len(uavs), False
+    if colonies is None:
+        colonies = AntColonies.from_planner(p, max_min=algorithm != "ant-system")
+    uniq, slot = np.unique(targets, return_inverse=True)
+    ctg = None
+    if colonies.heuristic == "cost-to-go":
+        blocked = np.zeros(mesh.n_nodes, dtype=np.bool_)
+        ctg = K.cost_to_go_many(mesh.neighbor, mesh.cost, uniq.astype(np.int64), turn, blocked)
+    # start == target after snapping: nothing to search
+    trivial = starts == targets
+    rng = np.random.default_rng(seed)
+    results, timed_out = colonies.solve(
+        mesh, starts, heads, targets, turn, rng, ctg, slot.astype(np.int64), deadline
+    )
+    cands = []
+    for k, r in enumerate(results):
+        cands.append([np.array([starts[k]])] if trivial[k] else r.candidates)
+    conv = {u.id: r.convergence for u, r in zip(uavs, results, strict=True)}
+    return cands, conv, [r.dead_ants for r in results], timed_out
+
+
+def _mesh_cost(mesh: Mesh, nodes: np.ndarray) -> float:
+    return float(sum(mesh.cost[int(a), mesh.direction(int(a), int(b))]
+                     for a, b in zip(nodes[:-1], nodes[1:], strict=True)))
+
+
+def plan_team(
+    scenario: Scenario,
+    mesh: Mesh | None = None,
+    *,
+    seed: int | None = None,
+    algorithm: str | None = None,
+    uavs: list[Uav] | None = None,
+    departures: list[Departure] | None = None,
+    colonies: AntColonies | None = None,
+    time_limit_s: float | None = None,
+    allow_hold: bool = True,
+) -> TeamPlan:
+    """Plan the team: candidate paths, smoothing, then one ETA and a speed per UAV.
+
+    Parameters
+    ----------
+    scenario
+        The validated scenario; its ``planner`` block gives the defaults.
+    mesh
+        A prepared mesh (edge costs included); built from the scenario when omitted.
+    seed, algorithm, time_limit_s
+        Override the scenario's planner settings.
+    uavs, departures
+        Plan only these UAVs, from these departure states (replanning); by default all
+        UAVs from their starts at time 0.
+    colonies
+        ACO colonies to reuse, pheromone included (warm start); fresh ones by default.
+    allow_hold
+        Whether holding loops may be used when no common arrival window exists.
+    """
+    t0 = time.perf_counter()
+    p = scenario.planner
+    seed = p.seed if seed is None else seed
+    algorithm = algorithm or p.algorithm
+    limit = time_limit_s if time_limit_s is not None else p.time_limit_s
+    deadline = t0 + limit if limit is not None else None
+    mesh = mesh or Mesh.from_scenario(scenario)
+    uavs = list(scenario.uavs) if uavs is None else list(uavs)
+    if departures is None:
+        departures = [Departure(mesh.node_at(*u.start_km), -1, u.start_km) for u in uavs]
+    targets = np.array([mesh.node_at(*u.target_km) for u in uavs], dtype=np.int64)
+
+    node_paths, convergence, dead, timed_out = _node_paths(
+        scenario, mesh, uavs, departures, targets, algorithm, seed, colonies, deadline
+    )
+    cands = [
+        [make_candidate(mesh, q, d.point_km, u.target_km, u.min_turn_radius_km) for q in qs]
+        for u, d, qs in zip(uavs, departures, node_paths, strict=True)
+    ]
+    options = [[Option(c.nodes, c.cost, c.trajectory.length_km) for c in cs] for cs in cands]
+    decision = decide(
+        options,
+        [tuple(u.speed_mps) for u in uavs],
+        [u.min_turn_radius_km for u in uavs],
+        [d.offset_s for d in departures],
+        [int(d.node) for d in departures],
+        [int(t) for t in targets],
+        allow_hold=allow_hold,
+    )
+
+    plans = []
+    for i, u in enumerate(uavs):
+        a = decision.choice[i]
+        status = decision.status
+        chosen = cands[i][a] if a is not None else (cands[i][0] if cands[i] else None)
+        if not cands[i]:
+            status = "infeasible"
+        elif status == "hold" and decision.hold[i] is None:
+            status = "ok"
+        elif timed_out and status == "ok":
+            status = "timeout"
+        traj = None
+        if chosen is not None:
+            traj = chosen.trajectory
+            if decision.hold[i] is not None:
+                loops, radius = decision.hold[i]
+                traj = smooth_path(chosen.waypoints_km, u.min_turn_radius_km, loops, radius)
+        plans.append(
+            UavPlan(
+                id=u.id,
+                status=status,
+                chosen=chosen,
+                candidates=tuple(cands[i]),
+                speed_mps=decision.speed_mps[i],
+                arrival_s=decision.eta_s,
+                departure_s=departures[i].offset_s,
+                trajectory=traj,
+                hold=decision.hold[i],
+                windows_s=decision.windows[i],
+                start_heading=departures[i].heading,
+                dead_ants=dead[i],
+            )
+        )
+
+    shared = cross = 0
+    for i in range(len(plans)):
+        for j in range(i + 1, len(plans)):
+            a, b = plans[i].chosen, plans[j].chosen
+            if a is None or b is None:
+                continue
+            exempt = set()
+            if departures[i].node == departures[j].node:
+                exempt.add(int(departures[i].node))
+            if targets[i] == targets[j]:
+                exempt.add(int(targets[i]))
+            shared += shared_nodes(a.nodes, b.nodes, exempt)
+            cross += crossings(a.nodes, b.nodes, mesh.nx)
+    team_status = decision.status
+    if team_status == "hold":
+        team_status = "ok"
+    if timed_out and team_status == "ok":
+        team_status = "timeout"
+    notes = []
+    if decision.status == "hold":
+        held = [u.id for u in plans if u.hold]
+        notes.append(f"no common arrival window: {', '.join(held)} fly holding loops")
+    return TeamPlan(
+        scenario=scenario.name,
+        planner=_planner_name(algorithm, p.heuristic),
+        seed=int(seed),
+        status=team_status,
+        eta_s=decision.eta_s,
+        uavs=tuple(plans),
+        shared_nodes=shared,
+        crossings=cross,
+        min_separation_km=min_separation_km(plans) if decision.eta_s is not None else None,
+        conflict_pairs=[(uavs[i].id, uavs[j].id, k) for i, j, k in decision.conflicts],
+        common_windows_s=decision.common,
+        convergence=convergence,
+        plan_s=time.perf_counter() - t0,
+        threat_weight=mesh.threat_weight,
+        notes=notes,
+        scenario_data=scenario.model_dump(mode="json"),
+    )
+
+
+def _planner_name(algorithm: str, heuristic: str) -> str:
+    return f"aco/{heuristic}" if algorithm == "aco" else algorithm
+
+
+def min_separation_km(plans: list[UavPlan], step_s: float = 0.5) -> float | None:
+    """Closest approach of any two UAVs flying their plans, sampled every ``step_s``."""
+    flying = [u for u in plans if u.trajectory is not None and u.speed_mps and u.arrival_s]
+    if len(flying) < 2:
+        return None
+    t_end = max(u.arrival_s for u in flying)
+    t_start = min(u.departure_s for u in flying)
+    t = np.arange(t_start, t_end + step_s, step_s)
+    t[-1] = min(t[-1], t_end)
+    pos = np.stack([u.trajectory.at(u.speed_mps * (t - u.departure_s) / 1000.0) for u in flying])
+    best = np.inf
+    for i in range(len(flying)):
+        d = np.hypot(*(pos[i + 1:] - pos[i]).transpose(2, 0, 1))
+        if d.size:
+            best = min(best, float(d.min()))
+    return best

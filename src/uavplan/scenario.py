@@ -1,0 +1,304 @@
+"""Scenario file models (SPEC §8): validation happens here, once, at the boundary."""
+
+from __future__ import annotations
+
+import json
+import math
+from importlib import resources
+from pathlib import Path
+from typing import Annotated, Literal
+
+import yaml
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    ValidationError,
+    field_validator,
+    model_validator,
+)
+
+__all__ = [
+    "ScenarioError",
+    "Region",
+    "Cost",
+    "Threat",
+    "PopupThreat",
+    "ThreatUpdate",
+    "Uav",
+    "Planner",
+    "Simulation",
+    "Origin",
+    "Scenario",
+    "load_scenario",
+    "builtin_scenario",
+    "BUILTIN_SCENARIOS",
+]
+
+
+class ScenarioError(ValueError):
+    """A scenario (or another input file) that cannot be used; the message is one line."""
+
+
+PositiveFloat = Annotated[float, Field(gt=0)]
+Point = tuple[float, float]
+
+
+class _Model(BaseModel):
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False, frozen=True)
+
+
+class Region(_Model):
+    """The battlefield rectangle ``[0, width_km] x [0, height_km]`` and its mesh spacing."""
+
+    width_km: PositiveFloat
+    height_km: PositiveFloat
+    spacing_km: PositiveFloat = 1.0
+
+    @model_validator(mode="after")
+    def _mesh_fits(self) -> Region:
+        for name in ("width_km", "height_km"):
+            cells = getattr(self, name) / self.spacing_km
+            if cells < 1:
+                raise ValueError(f"{name} must be at least spacing_km ({self.spacing_km})")
+            if cells > 5000:
+                raise ValueError(f"{name}/spacing_km gives {cells:.0f} cells, more than 5000")
+        return self
+
+
+class Cost(_Model):
+    """Eq. 3: ``J = f * J_threat + (1 - f) * J_fuel``."""
+
+    threat_weight: float = Field(0.75, ge=0, le=1)
+
+
+class Threat(_Model):
+    """A circular threat: centre, radius and grade (Eq. 2's weight)."""
+
+    center_km: Point
+    radius_km: PositiveFloat
+    grade: PositiveFloat = 1.0
+
+
+class PopupThreat(Threat):
+    """A threat unknown at planning time; it exists from ``appears_at_s`` on."""
+
+    appears_at_s: float = Field(0.0, ge=0)
+
+
+class ThreatUpdate(_Model):
+    """A known threat whose radius or grade changes at ``at_s`` (the paper's uncertain threats).
+
+    ``threat`` numbers the known threats first (0-based) and then the pop-ups.
+    """
+
+    threat: int = Field(ge=0)
+    at_s: float = Field(ge=0)
+    radius_km: PositiveFloat | None = None
+    grade: PositiveFloat | None = None
+
+    @model_validator(mode="after")
+    def _changes_something(self) -> ThreatUpdate:
+        if self.radius_km is None and self.grade is None:
+            raise ValueError("a threat update needs radius_km or grade")
+        return self
+
+
+class Uav(_Model):
+    """One UAV: start, target, speed range and the smallest turn radius it can fly."""
+
+    id: str = Field(min_length=1, max_length=64)
+    start_km: Point
+    target_km: Point
+    speed_mps: tuple[PositiveFloat, PositiveFloat]
+    min_turn_radius_km: PositiveFloat = 0.5
+
+    @field_validator("speed_mps")
+    @classmethod
+    def _ordered(cls, v: tuple[float, float]) -> tuple[float, float]:
+        if v[0] > v[1]:
+            raise ValueError(f"min speed {v[0]} is above max speed {v[1]}")
+        return v
+
+    @model_validator(mode="after")
+    def _distinct(self) -> Uav:
+        if self.start_km == self.target_km:
+            raise ValueError(f"start_km equals target_km {list(self.start_km)}")
+        return self
+
+
+Algorithm = Literal["aco", "exact", "prioritized", "ant-system"]
+
+
+class Planner(_Model):
+    """Planner settings; defaults are the paper's (§4) with the stronger heuristic.
+
+    ``heuristic: paper`` is Eq. 9 as written; ``heuristic: cost-to-go`` (the default)
+    steers each ant by the regret of a move against the exact cost-to-go from one reverse
+    Dijkstra per target.
+    """
+
+    algorithm: Algorithm = "aco"
+    heuristic: Literal["cost-to-go", "paper"] = "cost-to-go"
+    deposit: Literal["below-mean", "iteration-best", "global-best"] = "below-mean"
+    ants: int = Field(20, ge=1, le=100_000)
+    iterations: int = Field(20, ge=1, le=100_000)
+    alpha: float = Field(3.0, ge=0, le=20)
+    beta: float = Field(2.0, ge=0, le=20)
+    rho: float = Field(0.7, gt=0, lt=1)
+    q: PositiveFloat = 10.0
+    tau_min: PositiveFloat = 0.1
+    tau_max: PositiveFloat = 10.0
+    candidates: int = Field(4, ge=1, le=64)
+    max_turn_deg: int = 45
+    seed: int = Field(1, ge=0, le=2**63 - 1)
+    time_limit_s: PositiveFloat | None = None
+
+    @field_validator("max_turn_deg")
+    @classmethod
+    def _turn(cls, v: int) -> int:
+        if v % 45 or not 45 <= v <= 180:
+            raise ValueError(f"max_turn_deg must be 45, 90, 135 or 180, got {v}")
+        return v
+
+    @model_validator(mode="after")
+    def _bounds(self) -> Planner:
+        if self.tau_min >= self.tau_max:
+            raise ValueError(f"tau_min {self.tau_min} must be below tau_max {self.tau_max}")
+        return self
+
+
+class Simulation(_Model):
+    """Mission clock step and sensor range (SPEC §6)."""
+
+    dt_s: PositiveFloat = 1.0
+    sensor_range_km: float = Field(5.0, ge=0)
+    max_time_s: PositiveFloat | None = None
+
+
+class Origin(_Model):
+    """Geodetic position of the region's (0, 0) corner, for exports."""
+
+    lat_deg: float = Field(47.0, ge=-89, le=89)
+    lon_deg: float = Field(8.0, ge=-180, le=180)
+    alt_m: float = Field(1000.0, ge=-500, le=20_000)
+
+
+class Scenario(_Model):
+    """A whole scenario file (SPEC §8)."""
+
+    name: str = "scenario"
+    description: str = ""
+    region: Region
+    cost: Cost = Cost()
+    threats: list[Threat] = []
+    popup_threats: list[PopupThreat] = []
+    threat_updates: list[ThreatUpdate] = []
+    uavs: list[Uav] = Field(min_length=1, max_length=1000)
+    planner: Planner = Planner()
+    simulation: Simulation = Simulation()
+    origin: Origin = Origin()
+
+    @model_validator(mode="after")
+    def _consistent(self) -> Scenario:
+        seen: set[str] = set()
+        for k, uav in enumerate(self.uavs):
+            if uav.id in seen:
+                raise ValueError(f"uavs[{k}].id: duplicate UAV id {uav.id!r}")
+            seen.add(uav.id)
+            for field in ("start_km", "target_km"):
+                x, y = getattr(uav, field)
+                if not (0 <= x <= self.region.width_km and 0 <= y <= self.region.height_km):
+                    raise ValueError(
+                        f"uavs[{k}].{field}: {[x, y]} is outside the region "
+                        f"[0, {self.region.width_km}] x [0, {self.region.height_km}]"
+                    )
+        n_threats = len(self.threats) + len(self.popup_threats)
+        for k, upd in enumerate(self.threat_updates):
+            if upd.threat >= n_threats:
+                raise ValueError(
+                    f"threat_updates[{k}].threat: {upd.threat} names no threat "
+                    f"(there are {n_threats})"
+                )
+        return self
+
+    def all_threats(self) -> list[Threat]:
+        """Known threats followed by pop-ups, in the numbering events use."""
+        return [*self.threats, *self.popup_threats]
+
+    def warnings(self) -> list[str]:
+        """Things that are allowed but worth telling the user."""
+        out = []
+        for uav in self.uavs:
+            for field in ("start_km", "target_km"):
+                p = getattr(uav, field)
+                for k, t in enumerate(self.threats):
+                    if math.dist(p, t.center_km) < t.radius_km:
+                        out.append(f"{uav.id} {field} {list(p)} is inside threat {k}")
+        return out
+
+
+def _describe(err: ValidationError) -> str:
+    e = err.errors()[0]
+    loc = ".".join(str(p) if not isinstance(p, int) else f"[{p}]" for p in e["loc"])
+    loc = loc.replace(".[", "[")
+    msg = e["msg"].removeprefix("Value error, ")
+    if e["type"] == "extra_forbidden":
+        return f"{loc}: unknown key"
+    value = e.get("input")
+    text = json.dumps(value, default=str) if not isinstance(value, dict) else "{...}"
+    if len(text) > 60:
+        text = text[:57] + "..."
+    return f"{loc}: {msg} (got {text})" if loc else msg
+
+
+def parse_scenario(data: object, source: str = "scenario") -> Scenario:
+    """Validate a parsed YAML/JSON tree; raise :class:`ScenarioError` with one line."""
+    if not isinstance(data, dict):
+        raise ScenarioError(f"{source}: the scenario must be a mapping, got {type(data).__name__}")
+    try:
+        return Scenario.model_validate(data)
+    except ValidationError as err:
+        raise ScenarioError(f"{source}: {_describe(err)}") from None
+
+
+def read_tree(path: str | Path) -> object:
+    """Read a YAML or JSON file into plain Python data, with one-line errors."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as err:
+        reason = err.strerror if isinstance(err, OSError) and err.strerror else str(err)
+        raise ScenarioError(f"{path}: cannot read file: {reason}") from None
+    try:
+        if path.suffix.lower() == ".json":
+            return json.loads(text)
+        return yaml.safe_load(text)
+    except (yaml.YAMLError, json.JSONDecodeError, RecursionError) as err:
+        first = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
+        raise ScenarioError(f"{path}: not valid YAML/JSON: {first}") from None
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """Load and validate a scenario from a YAML or JSON file.
+
+    A name without a path that matches a built-in scenario (``paper_three_uav``) loads it.
+    """
+    p = Path(path)
+    if not p.exists() and str(path) in BUILTIN_SCENARIOS:
+        return builtin_scenario(str(path))
+    return parse_scenario(read_tree(p), str(p))
+
+
+BUILTIN_SCENARIOS = (
+    "paper_three_uav",
+    "paper_two_uav_one_target",
+    "paper_two_uav_common_target",
+    "threat_update",
+)
+
+
+def builtin_scenario(name: str = "paper_three_uav") -> Scenario:
+    """One of the scenarios shipped with the package."""
+    ref = resources.files("uavplan") / "scenarios" / f"{name}.yaml"
+    return parse_scenario(yaml.safe_load(ref.read_text(encoding="utf-8")), name)

@@ -1,0 +1,48 @@
+"""Threat cost of straight segments (SPEC §2, Eq. 2), vectorised in numpy."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["ThreatDisc", "SAMPLE_T", "threat_density", "segment_threat_cost"]
+
+#: Eq. 2 samples each segment at these fractions of its length.
+SAMPLE_T = np.array([0.1, 0.3, 0.5, 0.7, 0.9])
+
+
+@dataclass(frozen=True, slots=True)
+class ThreatDisc:
+    """A circular threat: centre (km), radius (km) and grade (Eq. 2's ``w_k``)."""
+
+    x_km: float
+    y_km: float
+    radius_km: float
+    grade: float
+
+
+def threat_density(x: np.ndarray, y: np.ndarray, threat: ThreatDisc) -> np.ndarray:
+    """``g_k`` at points: ``1 / max(d / R, 1e-3)^4`` inside the threat, else 0."""
+    d = np.hypot(x - threat.x_km, y - threat.y_km) / threat.radius_km
+    g = 1.0 / np.maximum(d, 1e-3) ** 4
+    return np.where(d < 1.0, g, 0.0)
+
+
+def segment_threat_cost(
+    p: np.ndarray, q: np.ndarray, threats: list[ThreatDisc] | tuple[ThreatDisc, ...]
+) -> np.ndarray:
+    """Eq. 2 for segments ``p[i] -> q[i]`` (arrays of shape (n, 2), km).
+
+    ``J_threat = L * sum_k w_k * sum_t g_k(p + t (q - p))``; threats are summed in order,
+    so the same segment gets the same bits however it was reached.
+    """
+    p = np.asarray(p, dtype=float).reshape(-1, 2)
+    q = np.asarray(q, dtype=float).reshape(-1, 2)
+    length = np.hypot(*(q - p).T)
+    xs = p[:, :1] + SAMPLE_T * (q[:, :1] - p[:, :1])
+    ys = p[:, 1:] + SAMPLE_T * (q[:, 1:] - p[:, 1:])
+    total = np.zeros(len(p))
+    for t in threats:
+        total += t.grade * threat_density(xs, ys, t).sum(axis=1)
+    return length * total
