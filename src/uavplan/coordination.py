@@ -121,53 +121,78 @@ def _conflict_table(options, starts, targets):
     return table
 
 
-def _select(fits: list[list[int]], options, table, budget: int = 20000):
-    """Pick one fitting option per UAV, fewest shared nodes first, then least cost.
+def _search(reach, base_cost, hold_cost, table, t0, earliest: bool, seeds=(),
+            budget: int = 50_000):
+    """One option per UAV minimising (shared nodes, arrival time, cost) lexicographically
+    (``earliest``) or (shared nodes, cost, arrival time).
 
-    Greedy first, then a bounded depth-first branch and bound over the choices.
+    ``reach[i][a]`` lists the intervals in which option ``a`` of UAV ``i`` can arrive,
+    ``base_cost[i][a]`` its cost without holding loops and ``hold_cost(i, a, t)`` its cost
+    when arriving at ``t``; ``t0`` is the earliest time every UAV can make. The best of a
+    greedy choice at ``t0`` and the given ``seeds`` (whole assignments) starts a
+    depth-first branch and bound of at most ``budget`` steps.
     """
-    n = len(fits)
+    n = len(reach)
 
     def added(i, a, chosen):
-        total = 0
-        for j in range(i):
-            b = chosen[j]
-            total += table.get((j, b, i, a), 0)
-        return total
+        return sum(table.get((j, chosen[j], i, a), 0) for j in range(i))
 
-    order = [sorted(f, key=lambda a, i=i: options[i][a].cost) for i, f in enumerate(fits)]
+    def fits(i, a, t):
+        return any(_contains(w, t) for w in reach[i][a])
+
     chosen: list[int] = []
-    conf, cost = 0, 0.0
+    conf = 0
     for i in range(n):
-        a = min(order[i], key=lambda a, i=i: (added(i, a, chosen), options[i][a].cost))
+        a = min((a for a in range(len(reach[i])) if fits(i, a, t0)),
+                key=lambda a, i=i: (added(i, a, chosen), hold_cost(i, a, t0), a))
         conf += added(i, a, chosen)
-        cost += options[i][a].cost
         chosen.append(a)
-    best = [conf, cost, list(chosen)]
-    if conf == 0 and all(chosen[i] == order[i][0] for i in range(n)):
-        return best[2], 0
+
+    def key(conf, t, cost):
+        return (conf, t, cost) if earliest else (conf, cost, t)
+
+    best = [key(conf, t0, sum(hold_cost(i, a, t0) for i, a in enumerate(chosen))), t0,
+            list(chosen)]
+    for seed in seeds:
+        window = [(t0, math.inf)]
+        for i, a in enumerate(seed):
+            window = intersect(window, reach[i][a])
+        if window:
+            t = window[0][0]
+            k = key(sum(added(i, a, seed) for i, a in enumerate(seed)), t,
+                    sum(hold_cost(i, a, t) for i, a in enumerate(seed)))
+            if k < best[0]:
+                best[:] = [k, t, list(seed)]
+    order = [sorted(range(len(reach[i])), key=lambda a, i=i: (base_cost[i][a], a))
+             for i in range(n)]
     rest_min = [0.0] * (n + 1)
     for i in range(n - 1, -1, -1):
-        rest_min[i] = rest_min[i + 1] + options[i][order[i][0]].cost
+        rest_min[i] = rest_min[i + 1] + min(base_cost[i])
     steps = [0]
     stack: list[int] = []
 
-    def dfs(i, conf, cost):
+    def dfs(i, conf, window, cost_lb):
         if steps[0] >= budget:
             return
         steps[0] += 1
-        if (conf, cost + rest_min[i]) >= (best[0], best[1]):
+        t_lo = window[0][0]
+        if key(conf, t_lo, cost_lb + rest_min[i]) >= best[0]:
             return
         if i == n:
-            best[0], best[1], best[2] = conf, cost, list(stack)
+            k = key(conf, t_lo, sum(hold_cost(j, a, t_lo) for j, a in enumerate(stack)))
+            if k < best[0]:
+                best[:] = [k, t_lo, list(stack)]
             return
-        for a in order[i]:
+        for a in sorted(order[i], key=lambda a: added(i, a, stack)):
+            w = intersect(window, reach[i][a])
+            if not w:
+                continue
             stack.append(a)
-            dfs(i + 1, conf + added(i, a, stack), cost + options[i][a].cost)
+            dfs(i + 1, conf + added(i, a, stack), w, cost_lb + base_cost[i][a])
             stack.pop()
 
-    dfs(0, 0, 0.0)
-    return best[2], best[0]
+    dfs(0, 0, [(t0, math.inf)], 0.0)
+    return best[2], best[1], best[0][0]
 
 
 def decide(
@@ -178,96 +203,88 @@ def decide(
     starts: list[int],
     targets: list[int],
     allow_hold: bool = True,
-    max_tries: int = 16,
+    fuel_weight: float = 0.25,
+    eta: str = "cheapest",
+    seeds: list[list[int]] = (),
 ) -> Decision:
-    """Choose the team ETA ``T_a = min S`` (Eqs. 4-8), a candidate and a speed per UAV.
+    """Choose the team ETA ``T_a``, a candidate and a speed per UAV (Eqs. 4-8).
 
-    Among the candidates whose window contains ``T_a`` the set sharing no mesh node
-    (except a common start or target) and then of least total cost is chosen. If every
-    such set shares nodes, the next times in ``S`` where another candidate's window opens
-    are tried (up to ``max_tries``) before settling for ``T_a`` and naming the pairs.
-    With ``S`` empty, UAVs that would arrive early fly holding loops (``status="hold"``)
-    unless ``allow_hold`` is false, which gives ``"no_simultaneous_arrival"``.
+    A candidate fits a time ``T`` directly when ``T`` lies in its window, or, with
+    ``allow_hold``, by flying whole holding loops (radius at least the UAV's minimum turn
+    radius) before the path; a loop's length counts as fuel, ``fuel_weight`` per km.
+    First of all the chosen paths share no mesh node except a common start or target
+    (when no set manages that, the one with the fewest shared nodes is chosen and the
+    pairs are named). Then, with ``eta="earliest"`` (the paper's rule), ``T_a`` is the
+    earliest such time (``min S`` when a conflict-free set fits it) and each UAV takes its
+    cheapest way to fit it; with ``eta="cheapest"`` (the default) the team's total cost
+    comes first and ``T_a`` is the earliest time the cheapest set can make. Without
+    holding loops an empty ``S`` gives ``"no_simultaneous_arrival"``. ``seeds`` are
+    whole assignments (one option index per UAV) the search starts from.
     """
     n = len(options)
-    windows = []
-    for i, opts in enumerate(options):
-        vmin, vmax = speeds_mps[i]
-        windows.append(union(_window(o, vmin, vmax, offsets_s[i]) for o in opts))
+    direct = [[_window(o, *speeds_mps[i], offsets_s[i]) for o in opts]
+              for i, opts in enumerate(options)]
+    windows = [union(w) for w in direct]
     if any(not opts for opts in options):
         return Decision("infeasible", None, [None] * n, [None] * n, [None] * n, windows, [])
-    common = windows[0]
-    for w in windows[1:]:
-        common = intersect(common, w)
-    table = _conflict_table(options, starts, targets)
-
-    def fitting(t, hold):
-        fits = []
-        for i, opts in enumerate(options):
-            vmin, vmax = speeds_mps[i]
-            ok = [a for a, o in enumerate(opts)
-                  if _contains(_window(o, vmin, vmax, offsets_s[i]), t)]
-            if hold and not ok:
-                ok = [a for a, o in enumerate(opts)
-                      if _hold_from(o, vmax, hold_radius_km[i], offsets_s[i]) <= t * (1 + 1e-12)]
-            fits.append(ok)
-        return fits
-
-    status = "ok"
-    if common:
-        times = sorted({common[0][0]} | {
-            lo for i, opts in enumerate(options) for o in opts
-            for lo in [_window(o, *speeds_mps[i], offsets_s[i])[0]]
-            if any(a <= lo <= b for a, b in common)
-        })[:max_tries]
-        hold = False
-    elif allow_hold:
-        status = "hold"
-        reach = []
-        for i, opts in enumerate(options):
-            vmin, vmax = speeds_mps[i]
-            late = min(_hold_from(o, vmax, hold_radius_km[i], offsets_s[i]) for o in opts)
-            reach.append(union([*windows[i], (late, math.inf)]))
-        hold_common = reach[0]
-        for w in reach[1:]:
-            hold_common = intersect(hold_common, w)
-        times = [hold_common[0][0]]
-        hold = True
-    else:
+    common = _intersect_all(windows)
+    reach = []
+    for i, opts in enumerate(options):
+        ways = []
+        for a, o in enumerate(opts):
+            w = [direct[i][a]]
+            if allow_hold:
+                w = union(w + [(_hold_from(o, speeds_mps[i][1], hold_radius_km[i],
+                                           offsets_s[i]), math.inf)])
+            ways.append(w)
+        reach.append(ways)
+    reachable = _intersect_all([union([w for ws in r for w in ws]) for r in reach])
+    if not reachable:
         return Decision(
-            "no_simultaneous_arrival", None, [None] * n, [None] * n, [None] * n, windows, []
+            "no_simultaneous_arrival", None, [None] * n, [None] * n, [None] * n, windows, common
         )
 
-    first = None
-    for t in times:
-        fits = fitting(t, hold)
-        chosen, conf = _select(fits, options, table)
-        if first is None:
-            first = (t, chosen, conf)
-        if conf == 0:
-            break
-    else:
-        t, chosen, conf = first
-    speeds: list[float | None] = []
-    holds: list[tuple[int, float] | None] = []
-    for i, a in enumerate(chosen):
+    def plan_at(i, a, t):
+        """(speed, hold or None, cost) of option ``a`` of UAV ``i`` arriving at ``t``."""
         o = options[i][a]
         vmin, vmax = speeds_mps[i]
         flight = t - offsets_s[i]
-        if _contains(_window(o, vmin, vmax, offsets_s[i]), t):
-            speeds.append(min(max(o.length_km * 1000.0 / flight, vmin), vmax))
-            holds.append(None)
-        else:
-            v, loops = _hold_plan(o, vmin, vmax, hold_radius_km[i], flight)
-            speeds.append(v)
-            holds.append(loops)
+        if _contains(direct[i][a], t):
+            return min(max(o.length_km * 1000.0 / flight, vmin), vmax), None, o.cost
+        v, loops = _hold_plan(o, vmin, vmax, hold_radius_km[i], flight)
+        return v, loops, o.cost + fuel_weight * (v * flight / 1000.0 - o.length_km)
+
+    table = _conflict_table(options, starts, targets)
+    chosen, t, _ = _search(
+        reach,
+        [[o.cost for o in opts] for opts in options],
+        lambda i, a, t: plan_at(i, a, t)[2],
+        table,
+        reachable[0][0],
+        earliest=eta == "earliest",
+        seeds=seeds,
+    )
+    speeds: list[float | None] = []
+    holds: list[tuple[int, float] | None] = []
+    for i, a in enumerate(chosen):
+        v, hold, _ = plan_at(i, a, t)
+        speeds.append(v)
+        holds.append(hold)
     pairs = []
     for i in range(n):
         for j in range(i + 1, n):
             k = table.get((i, chosen[i], j, chosen[j]), 0)
             if k:
                 pairs.append((i, j, k))
+    status = "hold" if any(holds) else "ok"
     return Decision(status, t, list(chosen), speeds, holds, windows, common, pairs)
+
+
+def _intersect_all(lists: list[list[Interval]]) -> list[Interval]:
+    out = lists[0]
+    for w in lists[1:]:
+        out = intersect(out, w)
+    return out
 
 
 def _contains(w: Interval, t: float) -> bool:

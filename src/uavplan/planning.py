@@ -108,6 +108,36 @@ def _node_paths(scenario, mesh, uavs, deps, targets, algorithm, seed, colonies, 
     return cands, conv, [r.dead_ants for r in results], timed_out
 
 
+def _offer(mesh, cands: list, path, departure, uav) -> tuple[int, bool]:
+    """Add ``path`` to a UAV's candidates unless it is there; its index and whether new."""
+    for k, c in enumerate(cands):
+        if np.array_equal(path, c.nodes):
+            return k, False
+    cands.append(make_candidate(mesh, path, departure.point_km, uav.target_km,
+                                uav.min_turn_radius_km))
+    return len(cands) - 1, True
+
+
+def _shares(a, b, i, j, departures, targets) -> bool:
+    exempt = set()
+    if departures[i].node == departures[j].node:
+        exempt.add(int(departures[i].node))
+    if targets[i] == targets[j]:
+        exempt.add(int(targets[i]))
+    return shared_nodes(a, b, exempt) > 0
+
+
+def _reroute(mesh, i, choice, cands, departures, targets, turn) -> np.ndarray:
+    """UAV ``i``'s best path avoiding the nodes the other UAVs have chosen."""
+    blocked = np.zeros(mesh.n_nodes, dtype=np.bool_)
+    for j, a in enumerate(choice):
+        if j != i and a is not None:
+            blocked[cands[j][a].nodes] = True
+    blocked[[departures[i].node, targets[i]]] = False
+    return exact.optimal_path(mesh, departures[i].node, departures[i].heading, targets[i], turn,
+                              blocked)
+
+
 def _mesh_cost(mesh: Mesh, nodes: np.ndarray) -> float:
     return float(sum(mesh.cost[int(a), mesh.direction(int(a), int(b))]
                      for a, b in zip(nodes[:-1], nodes[1:], strict=True)))
@@ -162,16 +192,58 @@ def plan_team(
         [make_candidate(mesh, q, d.point_km, u.target_km, u.min_turn_radius_km) for q in qs]
         for u, d, qs in zip(uavs, departures, node_paths, strict=True)
     ]
-    options = [[Option(c.nodes, c.cost, c.trajectory.length_km) for c in cs] for cs in cands]
-    decision = decide(
-        options,
-        [tuple(u.speed_mps) for u in uavs],
-        [u.min_turn_radius_km for u in uavs],
-        [d.offset_s for d in departures],
-        [int(d.node) for d in departures],
-        [int(t) for t in targets],
-        allow_hold=allow_hold,
-    )
+    seeds: list[list[int]] = []
+
+    def decide_now():
+        return decide(
+            [[Option(c.nodes, c.cost, c.trajectory.length_km) for c in cs] for cs in cands],
+            [tuple(u.speed_mps) for u in uavs],
+            [u.min_turn_radius_km for u in uavs],
+            [d.offset_s for d in departures],
+            [int(d.node) for d in departures],
+            [int(t) for t in targets],
+            allow_hold=allow_hold,
+            fuel_weight=1.0 - mesh.threat_weight,
+            eta=p.eta,
+            seeds=seeds,
+        )
+
+    decision = decide_now()
+    repair = p.repair and algorithm in ("aco", "ant-system")
+    order = exact.priority_order(mesh, [d.node for d in departures], targets)
+    turn = turn_steps(p.max_turn_deg)
+    conflicted = bool(decision.conflicts)
+    for _ in range(len(uavs) if repair else 0):
+        if not decision.conflicts or decision.eta_s is None:
+            break
+        if deadline is not None and time.perf_counter() > deadline:
+            break
+        # prioritized repair: in priority order, reroute each UAV that shares nodes with a
+        # higher-priority one around the paths chosen so far
+        choice = list(decision.choice)
+        added = False
+        for r, i in enumerate(order):
+            nodes_i = cands[i][choice[i]].nodes
+            if not any(_shares(nodes_i, cands[j][choice[j]].nodes, i, j, departures, targets)
+                       for j in order[:r]):
+                continue
+            path = _reroute(mesh, i, choice, cands, departures, targets, turn)
+            if len(path):
+                k, new = _offer(mesh, cands[i], path, departures[i], uavs[i])
+                choice[i] = k
+                added |= new
+        if not added:
+            break
+        seeds.append(choice)
+        decision = decide_now()
+    if repair and conflicted:
+        # the prioritized plan is one more candidate per UAV
+        heads = [d.heading for d in departures]
+        starts = [d.node for d in departures]
+        paths = exact.prioritized(mesh, starts, heads, targets, turn)
+        seeds.append([_offer(mesh, cands[i], q, departures[i], uavs[i])[0]
+                      for i, q in enumerate(paths)])
+        decision = decide_now()
 
     plans = []
     for i, u in enumerate(uavs):

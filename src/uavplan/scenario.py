@@ -135,7 +135,11 @@ class Planner(_Model):
 
     ``heuristic: paper`` is Eq. 9 as written; ``heuristic: cost-to-go`` (the default)
     steers each ant by the regret of a move against the exact cost-to-go from one reverse
-    Dijkstra per target.
+    Dijkstra per target. ``repair`` (ACO only) reroutes, after the colonies, the
+    lower-priority UAV of any pair whose chosen paths still share a node, exactly and
+    around the others' nodes, and offers that path to the decider as one more candidate.
+    ``eta: earliest`` is the paper's ETA rule (``T_a = min S``); ``cheapest`` (the default)
+    puts the team's total cost first and takes the earliest time that set can make.
     """
 
     algorithm: Algorithm = "aco"
@@ -152,6 +156,8 @@ class Planner(_Model):
     candidates: int = Field(4, ge=1, le=64)
     max_turn_deg: int = 45
     seed: int = Field(1, ge=0, le=2**63 - 1)
+    repair: bool = True
+    eta: Literal["cheapest", "earliest"] = "cheapest"
     time_limit_s: PositiveFloat | None = None
 
     @field_validator("max_turn_deg")
