@@ -275,6 +275,7 @@ def plan_team(
                 hold=decision.hold[i],
                 windows_s=decision.windows[i],
                 start_heading=departures[i].heading,
+                speed_range_mps=tuple(u.speed_mps),
                 dead_ants=dead[i],
             )
         )

@@ -57,7 +57,14 @@ class UavPlan:
     hold: tuple[int, float] | None
     windows_s: list[tuple[float, float]]
     start_heading: int
+    speed_range_mps: tuple[float, float] = (0.0, 0.0)
     dead_ants: int = 0
+
+    def window_s(self, c: Candidate) -> tuple[float, float]:
+        """When candidate ``c`` can arrive flown without holding loops (Eq. 4)."""
+        m = c.trajectory.length_km * 1000.0
+        vmin, vmax = self.speed_range_mps
+        return self.departure_s + m / vmax, self.departure_s + m / vmin
 
     def to_dict(self, threat_weight: float) -> dict:
         c = self.chosen
@@ -70,6 +77,7 @@ class UavPlan:
             "flown_length_km": traj.length_km if traj else 0.0,
             "speed_mps": self.speed_mps,
             "departure_s": self.departure_s,
+            "speed_range_mps": list(self.speed_range_mps),
             "arrival_s": self.arrival_s,
             "cost": {
                 "total": threat_weight * c.threat + (1 - threat_weight) * c.fuel,
@@ -78,7 +86,8 @@ class UavPlan:
             } if c else None,
             "candidates": [
                 {"waypoints_km": k.waypoints_km.tolist(), "length_km": k.length_km,
-                 "cost": k.cost}
+                 "cost": k.cost, "flown_length_km": k.trajectory.length_km,
+                 "window_s": list(self.window_s(k)), "chosen": k is c}
                 for k in self.candidates
             ],
             "smoothed_km": traj.sample(SAMPLE_KM).tolist() if traj else [],
