@@ -169,6 +169,66 @@ def schema() -> None:
     print(json.dumps(Scenario.model_json_schema(), indent=2))
 
 
+def print_mission(mission, console: Console = out) -> None:
+    """The mission timeline and its summary numbers."""
+    table = Table(title=f"mission {mission.scenario.name} — seed {mission.seed}")
+    for col in ("t s", "event", "UAV", "threat", "ETA s", "compute ms", "detail"):
+        table.add_column(col, justify="right" if col in ("t s", "ETA s", "compute ms") else "left")
+    for e in mission.events:
+        table.add_row(
+            f"{e.t_s:.2f}", e.kind, e.uav or "", "" if e.threat is None else str(e.threat),
+            _fmt(e.eta_s), _fmt(None if e.compute_s is None else e.compute_s * 1000),
+            e.detail,
+        )
+    console.print(table)
+    for u in mission.uavs:
+        console.print(
+            f"{u['id']}: {u['status']} at {_fmt(u['arrival_s'], '.2f')} s, threat flown "
+            f"{u['threat_flown']:.3f}, smallest turn radius "
+            f"{_fmt(u['min_turn_radius_km'], '.2f')} km"
+        )
+    console.print(
+        f"replans: {mission.replans}   arrival spread: {_fmt(mission.arrival_spread_s, '.3f')} s"
+        f"   closest approach: {_fmt(mission.min_separation_km, '.2f')} km   status: "
+        f"{mission.status}   simulated in {mission.simulate_s:.2f} s"
+    )
+
+
+def _run_mission(sc: Scenario, out_dir: Path, quiet: bool):
+    from .mission import simulate
+    from .results import write_json
+
+    mission = simulate(sc)
+    write_json(out_dir / "mission.json", mission.to_dict())
+    if not quiet:
+        print_mission(mission)
+        out.print(f"wrote {out_dir / 'mission.json'}")
+    return mission
+
+
+@app.command()
+@_guard
+def simulate(
+    scenario: Annotated[str, typer.Argument(help="Scenario file (YAML or JSON).")],
+    out_dir: Annotated[Path, typer.Option("--out", "-o", help="Folder for mission.json.")] = Path(
+        "mission"
+    ),
+    seed: Seed = None,
+    algorithm: Algorithm = None,
+    threads: Threads = None,
+    force: Force = False,
+    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="Print nothing.")] = False,
+) -> None:
+    """Fly the mission: pre-plan, sense pop-ups, replan, arrive; write DIR/mission.json."""
+    sc = _with_planner(_load(scenario), seed=seed, algorithm=algorithm)
+    if out_dir.exists() and not out_dir.is_dir():
+        raise UsageError(f"--out: {out_dir} is not a folder")
+    _check_out(out_dir / "mission.json", force)
+    _set_threads(threads)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    _run_mission(sc, out_dir, quiet)
+
+
 @app.command()
 @_guard
 def demo(
@@ -176,18 +236,12 @@ def demo(
         Path, typer.Option("--out", "-o", help="Folder for the demo's files (replaced).")
     ] = Path("uavplan-demo"),
 ) -> None:
-    """Plan the paper's three-UAV scenario (no arguments needed)."""
-    from .planning import plan_team
-    from .results import write_json
+    """Fly the paper's three-UAV mission (pre-plan, two pop-ups, replanning, arrival)."""
     from .scenario import builtin_scenario
 
     sc = builtin_scenario("paper_three_uav")
     out_dir.mkdir(parents=True, exist_ok=True)
-    result = plan_team(sc)
-    path = out_dir / "result.json"
-    write_json(path, result.to_dict())
-    print_plan(result)
-    out.print(f"wrote {path}")
+    _run_mission(sc, out_dir, quiet=False)
 
 
 @app.command("scenarios")

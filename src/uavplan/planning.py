@@ -29,42 +29,48 @@ __all__ = ["Departure", "plan_team", "make_candidate", "min_separation_km"]
 class Departure:
     """Where and when a UAV's next plan begins.
 
-    ``node`` is the mesh node the plan starts from, ``heading`` the direction of the move
-    that reached it (-1: free), ``point_km`` the exact position when it is not the node
-    itself, and ``offset_s`` the mission time at which the UAV is there.
+    ``node`` is the mesh node the planner starts from and ``heading`` the direction of the
+    move that reached it (-1: free). ``prefix_km`` are the points the UAV flies through
+    before it reaches ``node`` (its exact start when that is not a node, or, when
+    replanning, the point where it leaves its old trajectory and the old corners up to
+    the divert node); ``offset_s`` is the mission time at which it is at the first of them.
     """
 
     node: int
     heading: int = -1
-    point_km: tuple[float, float] | None = None
+    prefix_km: tuple[tuple[float, float], ...] = ()
     offset_s: float = 0.0
 
 
 def make_candidate(
     mesh: Mesh,
     nodes: np.ndarray,
-    start_km: tuple[float, float] | None,
+    prefix_km,
     target_km: tuple[float, float],
     min_radius_km: float,
 ) -> Candidate:
-    """Waypoints (exact ends kept), length, cost (SPEC §2) and smoothed trajectory of a path."""
-    pts = mesh.xy(nodes).astype(float)
+    """Waypoints (prefix and exact target kept), length, cost (SPEC §2) and trajectory."""
+    nodes = np.asarray(nodes, dtype=np.int64)
+    node_pts = mesh.xy(nodes).astype(float)
     dirs = [mesh.direction(int(a), int(b)) for a, b in zip(nodes[:-1], nodes[1:], strict=True)]
     threat = float(sum(mesh.threat_cost[int(n), d] for n, d in zip(nodes[:-1], dirs, strict=True)))
     length = float(sum(mesh.step_km[d] for d in dirs))
-    ends = []
-    if start_km is not None and np.any(np.abs(pts[0] - start_km) > 1e-9):
-        pts = np.vstack([start_km, pts])
-        ends.append((pts[0], pts[1]))
-    if np.any(np.abs(pts[-1] - target_km) > 1e-9):
-        pts = np.vstack([pts, target_km])
-        ends.append((pts[-2], pts[-1]))
-    for p, q in ends:
-        threat += float(segment_threat_cost(p, q, mesh.threats)[0])
-        length += float(np.hypot(*(q - p)))
+    head = [np.asarray(q, dtype=float) for q in prefix_km]
+    if head and np.all(np.abs(head[-1] - node_pts[0]) <= 1e-9):
+        head.pop()
+    pts = [*head, *node_pts]
+    legs = list(zip(pts[: len(head)], pts[1 : len(head) + 1], strict=True))
+    if np.any(np.abs(node_pts[-1] - target_km) > 1e-9):
+        pts.append(np.asarray(target_km, dtype=float))
+        legs.append((pts[-2], pts[-1]))
+    if legs:
+        p, q = np.array([a for a, _ in legs]), np.array([b for _, b in legs])
+        threat += float(segment_threat_cost(p, q, mesh.threats).sum())
+        length += float(np.hypot(*(q - p).T).sum())
+    pts = np.array(pts)
     f = mesh.threat_weight
     return Candidate(
-        nodes=np.asarray(nodes, dtype=np.int64),
+        nodes=nodes,
         waypoints_km=pts,
         length_km=length,
         cost=f * threat + (1 - f) * length,
@@ -113,7 +119,7 @@ def _offer(mesh, cands: list, path, departure, uav) -> tuple[int, bool]:
     for k, c in enumerate(cands):
         if np.array_equal(path, c.nodes):
             return k, False
-    cands.append(make_candidate(mesh, path, departure.point_km, uav.target_km,
+    cands.append(make_candidate(mesh, path, departure.prefix_km, uav.target_km,
                                 uav.min_turn_radius_km))
     return len(cands) - 1, True
 
@@ -182,14 +188,14 @@ def plan_team(
     mesh = mesh or Mesh.from_scenario(scenario)
     uavs = list(scenario.uavs) if uavs is None else list(uavs)
     if departures is None:
-        departures = [Departure(mesh.node_at(*u.start_km), -1, u.start_km) for u in uavs]
+        departures = [Departure(mesh.node_at(*u.start_km), -1, (u.start_km,)) for u in uavs]
     targets = np.array([mesh.node_at(*u.target_km) for u in uavs], dtype=np.int64)
 
     node_paths, convergence, dead, timed_out = _node_paths(
         scenario, mesh, uavs, departures, targets, algorithm, seed, colonies, deadline
     )
     cands = [
-        [make_candidate(mesh, q, d.point_km, u.target_km, u.min_turn_radius_km) for q in qs]
+        [make_candidate(mesh, q, d.prefix_km, u.target_km, u.min_turn_radius_km) for q in qs]
         for u, d, qs in zip(uavs, departures, node_paths, strict=True)
     ]
     seeds: list[list[int]] = []
