@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 import sys
 from pathlib import Path
@@ -223,7 +224,10 @@ def simulate(
     sc = _with_planner(_load(scenario), seed=seed, algorithm=algorithm)
     if out_dir.exists() and not out_dir.is_dir():
         raise UsageError(f"--out: {out_dir} is not a folder")
-    _check_out(out_dir / "mission.json", force)
+    if not out_dir.parent.exists():
+        raise UsageError(f"--out: folder {out_dir.parent} does not exist")
+    if (out_dir / "mission.json").exists() and not force:
+        raise UsageError(f"--out: {out_dir / 'mission.json'} exists; pass --force to replace it")
     _set_threads(threads)
     out_dir.mkdir(parents=True, exist_ok=True)
     _run_mission(sc, out_dir, quiet)
@@ -242,6 +246,185 @@ def demo(
     sc = builtin_scenario("paper_three_uav")
     out_dir.mkdir(parents=True, exist_ok=True)
     _run_mission(sc, out_dir, quiet=False)
+
+
+Quiet = Annotated[bool, typer.Option("--quiet", "-q", help="Print nothing, no progress bar.")]
+Frames = Annotated[int | None, typer.Option("--frames", help="Animation frames (default 120).")]
+Fps = Annotated[int | None, typer.Option("--fps", help="Animation frames per second (default 12).")]
+
+
+@contextlib.contextmanager
+def _progress_bar(label: str, quiet: bool):
+    """Yield ``update(done, total)`` driving a rich bar on a terminal, else ``None``."""
+    if quiet or not err.is_terminal:
+        yield None
+        return
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeElapsedColumn
+
+    with Progress("{task.description}", BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
+                  console=err, transient=True) as bar:
+        task = bar.add_task(label, total=None)
+        yield lambda done, total: bar.update(task, completed=done, total=total)
+
+
+def _read_output(path: str) -> dict:
+    from .report import load_output
+
+    return load_output(path)
+
+
+def _check_folder(path: Path) -> None:
+    if path.exists() and not path.is_dir():
+        raise UsageError(f"--out: {path} exists and is not a folder")
+    if not path.exists() and not path.parent.exists():
+        raise UsageError(f"--out: folder {path.parent} does not exist")
+
+
+def _refuse_existing(paths, force: bool) -> None:
+    for path in paths:
+        if path.exists() and not force:
+            raise UsageError(f"--out: {path} exists; pass --force to replace it")
+
+
+def _write_files(files: dict, force: bool) -> None:
+    """Write ``{path: text or bytes}`` atomically, after checking that none would be replaced."""
+    from .results import write_atomic
+
+    _refuse_existing(files, force)
+    for path, content in files.items():
+        path.parent.mkdir(exist_ok=True)
+        write_atomic(path, content)
+
+
+def _animation_options(frames: int | None, fps: int | None) -> None:
+    if frames is not None and not 2 <= frames <= 2000:
+        raise UsageError(f"--frames: {frames} is outside 2..2000")
+    if fps is not None and not 1 <= fps <= 60:
+        raise UsageError(f"--fps: {fps} is outside 1..60")
+
+
+InputFile = Annotated[str, typer.Argument(metavar="RESULT_OR_MISSION",
+                                          help="result.json (plan) or mission.json (simulate).")]
+
+
+@app.command()
+@_guard
+def plot(
+    input_path: InputFile,
+    out_dir: Annotated[Path, typer.Option("--out", "-o", help="Folder for the figures.")] = Path(
+        "figures"
+    ),
+    svg: Annotated[bool, typer.Option("--svg", help="Write SVG files too.")] = False,
+    force: Force = False,
+    quiet: Quiet = False,
+) -> None:
+    """Draw the paper's figures (PNG, and SVG with --svg) of a result or a mission."""
+    from . import plotting
+
+    data = _read_output(input_path)
+    _check_folder(out_dir)
+    formats = ("png", "svg") if svg else ("png",)
+    figs = plotting.figures(data)
+    names = [out_dir / f"{name}.{fmt}" for name in figs for fmt in formats]
+    _refuse_existing(names, force)
+    files = {}
+    with _progress_bar("drawing figures", quiet) as step:
+        for k, path in enumerate(names):
+            files[path] = plotting.render(figs[path.stem], path.suffix[1:])
+            if step:
+                step(k + 1, len(names))
+    _write_files(files, force)
+    if not quiet:
+        out.print(f"wrote {len(files)} files to {out_dir}: "
+                  f"{', '.join(p.name for p in files)}")
+
+
+@app.command()
+@_guard
+def animate(
+    mission_path: Annotated[str, typer.Argument(metavar="MISSION", help="mission.json.")],
+    out_path: Annotated[Path, typer.Option("--out", "-o", help=".gif (or .mp4 with ffmpeg).")] = (
+        Path("mission.gif")
+    ),
+    frames: Frames = None,
+    fps: Fps = None,
+    force: Force = False,
+    quiet: Quiet = False,
+) -> None:
+    """Replay a mission as an animated GIF (or MP4 where ffmpeg is installed)."""
+    from . import plotting
+    from .report import is_mission
+
+    data = _read_output(mission_path)
+    if not is_mission(data):
+        raise ScenarioError(f"{mission_path}: a plan result, not a mission; animate needs the "
+                            "mission.json of `uavplan simulate`")
+    suffix = out_path.suffix.lower()
+    if suffix not in (".gif", ".mp4"):
+        raise UsageError(f"--out: {out_path.name} must end in .gif or .mp4")
+    if suffix == ".mp4" and not plotting.can_write_mp4():
+        raise UsageError("--out: writing .mp4 needs ffmpeg, which is not installed; "
+                         "write a .gif instead")
+    _animation_options(frames, fps)
+    _check_out(out_path, force)
+    with _progress_bar("animating", quiet) as step:
+        plotting.animate(data, out_path, frames=frames, fps=fps, progress=step)
+    if not quiet:
+        out.print(f"wrote {out_path}")
+
+
+@app.command()
+@_guard
+def report(
+    input_path: InputFile,
+    out_path: Annotated[Path, typer.Option("--out", "-o", help="HTML file to write.")] = Path(
+        "report.html"
+    ),
+    animation: Annotated[bool, typer.Option(help="Embed the mission replay.")] = True,
+    frames: Frames = None,
+    fps: Fps = None,
+    force: Force = False,
+    quiet: Quiet = False,
+) -> None:
+    """Write one self-contained HTML report (figures, animation, timeline, per-UAV numbers)."""
+    from .report import write_report
+
+    data = _read_output(input_path)
+    _animation_options(frames, fps)
+    _check_out(out_path, force)
+    with _progress_bar("writing report", quiet) as step:
+        write_report(data, out_path, animation=animation, frames=frames, fps=fps,
+                     progress=step)
+    if not quiet:
+        out.print(f"wrote {out_path}")
+
+
+@app.command()
+@_guard
+def export(
+    input_path: InputFile,
+    fmt: Annotated[str, typer.Option("--format", "-f",
+                                     help="geojson, csv, wpl or qgc-plan.")],
+    out_path: Annotated[Path, typer.Option(
+        "--out", "-o", help="File (geojson, csv) or folder of one file per UAV (wpl, qgc-plan)."
+    )],
+    force: Force = False,
+    quiet: Quiet = False,
+) -> None:
+    """Export the final plans as GeoJSON, CSV or MAVLink missions (QGC WPL 110, .plan)."""
+    from .export import FOLDER_FORMATS, FORMATS, export_files
+
+    if fmt not in FORMATS:
+        raise UsageError(f"--format: {fmt!r} is not one of {', '.join(FORMATS)}")
+    data = _read_output(input_path)
+    if fmt in FOLDER_FORMATS:
+        _check_folder(out_path)
+    else:
+        _check_out(out_path, force)
+    files = export_files(data, fmt, out_path)
+    _write_files(files, force)
+    if not quiet:
+        out.print(f"wrote {', '.join(str(p) for p in files)}")
 
 
 @app.command("scenarios")

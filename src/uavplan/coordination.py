@@ -222,11 +222,13 @@ def decide(
     whole assignments (one option index per UAV) the search starts from.
     """
     n = len(options)
+    live = [i for i in range(n) if options[i]]
+    if len(live) < n:
+        return _without_infeasible(live, options, speeds_mps, hold_radius_km, offsets_s,
+                                   starts, targets, allow_hold, fuel_weight, eta, seeds)
     direct = [[_window(o, *speeds_mps[i], offsets_s[i]) for o in opts]
               for i, opts in enumerate(options)]
     windows = [union(w) for w in direct]
-    if any(not opts for opts in options):
-        return Decision("infeasible", None, [None] * n, [None] * n, [None] * n, windows, [])
     common = _intersect_all(windows)
     reach = []
     for i, opts in enumerate(options):
@@ -240,9 +242,7 @@ def decide(
         reach.append(ways)
     reachable = _intersect_all([union([w for ws in r for w in ws]) for r in reach])
     if not reachable:
-        return Decision(
-            "no_simultaneous_arrival", None, [None] * n, [None] * n, [None] * n, windows, common
-        )
+        return _closest(options, speeds_mps, offsets_s, windows, common)
 
     def plan_at(i, a, t):
         """(speed, hold or None, cost) of option ``a`` of UAV ``i`` arriving at ``t``."""
@@ -278,6 +278,48 @@ def decide(
                 pairs.append((i, j, k))
     status = "hold" if any(holds) else "ok"
     return Decision(status, t, list(chosen), speeds, holds, windows, common, pairs)
+
+
+def _without_infeasible(live, options, speeds_mps, hold_radius_km, offsets_s, starts, targets,
+                        allow_hold, fuel_weight, eta, seeds) -> Decision:
+    """Coordinate the UAVs that have candidates; the others get no choice."""
+    n = len(options)
+    if not live:
+        return Decision("infeasible", None, [None] * n, [None] * n, [None] * n,
+                        [[] for _ in range(n)], [])
+
+    def pick(values):
+        return [values[i] for i in live]
+
+    sub = decide(pick(options), pick(speeds_mps), pick(hold_radius_km), pick(offsets_s),
+                 pick(starts), pick(targets), allow_hold, fuel_weight, eta,
+                 [pick(s) for s in seeds if all(s[i] is not None for i in live)])
+
+    def spread(values, empty):
+        out = [empty] * n
+        for k, i in enumerate(live):
+            out[i] = values[k]
+        return out
+
+    return Decision(sub.status, sub.eta_s, spread(sub.choice, None),
+                    spread(sub.speed_mps, None), spread(sub.hold, None),
+                    spread(sub.windows, []), sub.common,
+                    [(live[i], live[j], k) for i, j, k in sub.conflicts])
+
+
+def _closest(options, speeds_mps, offsets_s, windows, common) -> Decision:
+    """No common arrival time: each UAV's cheapest candidate, timed to arrive as close
+    together as their windows allow (``eta_s`` stays ``None``)."""
+    chosen = [min(range(len(o)), key=lambda a, o=o: (o[a].cost, a)) for o in options]
+    w = [_window(options[i][a], *speeds_mps[i], offsets_s[i]) for i, a in enumerate(chosen)]
+    lo, hi = max(x[0] for x in w), min(x[1] for x in w)
+    target = 0.5 * (lo + hi)
+    speeds = []
+    for i, a in enumerate(chosen):
+        t = min(max(target, w[i][0]), w[i][1])
+        speeds.append(options[i][a].length_km * 1000.0 / (t - offsets_s[i]))
+    return Decision("no_simultaneous_arrival", None, chosen, speeds, [None] * len(options),
+                    windows, common)
 
 
 def _intersect_all(lists: list[list[Interval]]) -> list[Interval]:

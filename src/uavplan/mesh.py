@@ -14,6 +14,10 @@ __all__ = ["DIRS", "Mesh", "turn_steps", "allowed_turn"]
 DIRS = np.array([[1, 0], [1, 1], [0, 1], [-1, 1], [-1, 0], [-1, -1], [0, -1], [1, -1]])
 
 
+# direction of a step (dx, dy), indexed by (dy + 1) * 3 + (dx + 1)
+_DIR_OF = np.array([5, 6, 7, 4, -1, 0, 3, 2, 1])
+
+
 def turn_steps(max_turn_deg: int) -> int:
     """The largest heading change allowed, in 45-degree steps (1 to 4)."""
     return int(max_turn_deg) // 45
@@ -94,8 +98,14 @@ class Mesh:
 
     def direction(self, a: int, b: int) -> int:
         """The direction index of the step ``a -> b`` between neighbouring nodes."""
-        d = int(np.flatnonzero(self.neighbor[a] == b)[0])
-        return d
+        return int(self.directions(np.array([a, b]))[0])
+
+    def directions(self, nodes) -> np.ndarray:
+        """The direction index of every step of a path of neighbouring nodes."""
+        nodes = np.asarray(nodes, dtype=np.int64)
+        dx = np.diff(nodes % self.nx)
+        dy = np.diff(nodes // self.nx)
+        return _DIR_OF[(dy + 1) * 3 + dx + 1]
 
     # -- threats ----------------------------------------------------------------------------
     def _reach(self, t: ThreatDisc) -> np.ndarray:

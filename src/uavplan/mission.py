@@ -105,10 +105,15 @@ class Mission:
     min_separation_km: float | None
     simulate_s: float
     status: str
+    flights: dict = field(default_factory=dict, repr=False)  # id -> flight, for position()
 
     @property
     def replans(self) -> int:
         return len(self.plans) - 1
+
+    def position(self, uav_id: str, t_s: float) -> np.ndarray:
+        """Where a UAV was at mission time ``t_s`` (km), from its flown trajectories."""
+        return self.flights[uav_id].position(t_s)
 
     def to_dict(self) -> dict:
         """SPEC §10's JSON form."""
@@ -292,10 +297,15 @@ def simulate(
             x.legs = [leg for leg in x.legs if leg.t0_s <= t + 1e-12]
             x.legs.append(_Leg(t_sw, up.trajectory, up.speed_mps, up.chosen.nodes,
                                up.chosen.waypoints_km, dep.heading))
-        target_hit = [x.id for x in flying if world.mesh.in_threat(*by_id[x.id].target_km)]
         detail = f"{cause} of threat {k}: team replans, status {plan.status}"
+        inside = [x.id for x in flying if mesh.in_threat(*x.position(t))]
+        if inside:
+            detail += f"; {', '.join(inside)} inside a threat, diverted to the first safe node"
+        target_hit = [x.id for x in flying if mesh.in_threat(*by_id[x.id].target_km)]
         if target_hit:
             detail += f"; target of {', '.join(target_hit)} inside a threat"
+        if plan.status == "no_simultaneous_arrival":
+            detail += "; simultaneous arrival impossible, each UAV arrives as close as it can"
         if plan.eta_s is not None:
             eta = plan.eta_s
         events.append(Event(t, "replan", None, k, plan.eta_s, compute, detail))
@@ -441,7 +451,7 @@ def _wrap(scenario, seed, plans, events, uavs, world, elapsed, dt) -> Mission:
         })
     status = "ok" if all(x.arrival_s is not None for x in uavs) else "aborted"
     return Mission(scenario, seed, plans, events, out, threats, spread,
-                   _min_separation(uavs), elapsed, status)
+                   _min_separation(uavs), elapsed, status, {x.id: x for x in uavs})
 
 
 def _min_separation(uavs) -> float | None:

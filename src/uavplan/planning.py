@@ -52,9 +52,9 @@ def make_candidate(
     """Waypoints (prefix and exact target kept), length, cost (SPEC §2) and trajectory."""
     nodes = np.asarray(nodes, dtype=np.int64)
     node_pts = mesh.xy(nodes).astype(float)
-    dirs = [mesh.direction(int(a), int(b)) for a, b in zip(nodes[:-1], nodes[1:], strict=True)]
-    threat = float(sum(mesh.threat_cost[int(n), d] for n, d in zip(nodes[:-1], dirs, strict=True)))
-    length = float(sum(mesh.step_km[d] for d in dirs))
+    dirs = mesh.directions(nodes)
+    threat = float(mesh.threat_cost[nodes[:-1], dirs].sum())
+    length = float(mesh.step_km[dirs].sum())
     head = [np.asarray(q, dtype=float) for q in prefix_km]
     if head and np.all(np.abs(head[-1] - node_pts[0]) <= 1e-9):
         head.pop()
@@ -145,8 +145,7 @@ def _reroute(mesh, i, choice, cands, departures, targets, turn) -> np.ndarray:
 
 
 def _mesh_cost(mesh: Mesh, nodes: np.ndarray) -> float:
-    return float(sum(mesh.cost[int(a), mesh.direction(int(a), int(b))]
-                     for a, b in zip(nodes[:-1], nodes[1:], strict=True)))
+    return float(mesh.cost[nodes[:-1], mesh.directions(nodes)].sum())
 
 
 def plan_team(
@@ -159,7 +158,7 @@ def plan_team(
     departures: list[Departure] | None = None,
     colonies: AntColonies | None = None,
     time_limit_s: float | None = None,
-    allow_hold: bool = True,
+    allow_hold: bool | None = None,
 ) -> TeamPlan:
     """Plan the team: candidate paths, smoothing, then one ETA and a speed per UAV.
 
@@ -177,7 +176,7 @@ def plan_team(
     colonies
         ACO colonies to reuse, pheromone included (warm start); fresh ones by default.
     allow_hold
-        Whether holding loops may be used when no common arrival window exists.
+        Whether holding loops may be used (default: the scenario's ``planner.hold``).
     """
     t0 = time.perf_counter()
     p = scenario.planner
@@ -186,6 +185,7 @@ def plan_team(
     limit = time_limit_s if time_limit_s is not None else p.time_limit_s
     deadline = t0 + limit if limit is not None else None
     mesh = mesh or Mesh.from_scenario(scenario)
+    allow_hold = p.hold if allow_hold is None else allow_hold
     uavs = list(scenario.uavs) if uavs is None else list(uavs)
     if departures is None:
         departures = [Departure(mesh.node_at(*u.start_km), -1, (u.start_km,)) for u in uavs]
@@ -229,9 +229,11 @@ def plan_team(
         choice = list(decision.choice)
         added = False
         for r, i in enumerate(order):
+            if choice[i] is None:
+                continue
             nodes_i = cands[i][choice[i]].nodes
             if not any(_shares(nodes_i, cands[j][choice[j]].nodes, i, j, departures, targets)
-                       for j in order[:r]):
+                       for j in order[:r] if choice[j] is not None):
                 continue
             path = _reroute(mesh, i, choice, cands, departures, targets, turn)
             if len(path):
@@ -247,7 +249,7 @@ def plan_team(
         heads = [d.heading for d in departures]
         starts = [d.node for d in departures]
         paths = exact.prioritized(mesh, starts, heads, targets, turn)
-        seeds.append([_offer(mesh, cands[i], q, departures[i], uavs[i])[0]
+        seeds.append([_offer(mesh, cands[i], q, departures[i], uavs[i])[0] if len(q) else None
                       for i, q in enumerate(paths)])
         decision = decide_now()
 
@@ -275,7 +277,9 @@ def plan_team(
                 chosen=chosen,
                 candidates=tuple(cands[i]),
                 speed_mps=decision.speed_mps[i],
-                arrival_s=decision.eta_s,
+                arrival_s=decision.eta_s if decision.eta_s is not None or traj is None
+                or not decision.speed_mps[i]
+                else departures[i].offset_s + traj.length_km * 1000.0 / decision.speed_mps[i],
                 departure_s=departures[i].offset_s,
                 trajectory=traj,
                 hold=decision.hold[i],
@@ -302,6 +306,8 @@ def plan_team(
     team_status = decision.status
     if team_status == "hold":
         team_status = "ok"
+    if any(u.status == "infeasible" for u in plans):
+        team_status = "infeasible"
     if timed_out and team_status == "ok":
         team_status = "timeout"
     notes = []

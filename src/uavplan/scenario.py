@@ -138,7 +138,9 @@ class Planner(_Model):
     Dijkstra per target. ``repair`` (ACO only) reroutes, after the colonies, the
     lower-priority UAV of any pair whose chosen paths still share a node, exactly and
     around the others' nodes, and offers that path to the decider as one more candidate.
-    ``eta: earliest`` is the paper's ETA rule (``T_a = min S``); ``cheapest`` (the default)
+    ``hold`` lets UAVs fly holding loops (radius at least their ``min_turn_radius_km``)
+    to arrive together when their arrival windows do not meet. ``eta: earliest`` is the
+    paper's ETA rule (``T_a = min S``); ``cheapest`` (the default)
     puts the team's total cost first and takes the earliest time that set can make.
     """
 
@@ -157,6 +159,7 @@ class Planner(_Model):
     max_turn_deg: int = 45
     seed: int = Field(1, ge=0, le=2**63 - 1)
     repair: bool = True
+    hold: bool = True
     eta: Literal["cheapest", "earliest"] = "cheapest"
     time_limit_s: PositiveFloat | None = None
 

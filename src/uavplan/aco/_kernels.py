@@ -54,174 +54,156 @@ def _step_dir(a, b, nx):
     return DIR_OF[(dy + 1) * 3 + dx + 1]
 
 
+@njit(cache=True)
+def _walk_one(c, neighbor, cost, nx, spacing, start, hd0, target, heuristic, ctg, slot, eps,
+              tau_e, other_p, n_uav, alpha, beta, turn, draws, visited, stamp0,
+              paths, lens, costs):
+    """All ants of colony ``c`` (see :func:`walk_colonies`)."""
+    n_ant, max_steps = draws.shape[1], draws.shape[2]
+    coupled = n_uav > 1
+    w = np.empty(8)
+    opt = np.empty(8, dtype=np.int64)
+    val = np.empty(8)
+    tx = (target % nx) * spacing
+    ty = (target // nx) * spacing
+    for a in range(n_ant):
+        stamp = stamp0 + a + 1
+        s = start
+        hd = hd0
+        visited[c, s] = stamp
+        paths[c, a, 0] = s
+        total_cost = 0.0
+        k = 0
+        alive = True
+        while s != target:
+            if k == max_steps:
+                alive = False
+                break
+            m = 0
+            best = np.inf
+            for d in range(8):
+                u = neighbor[s, d]
+                if u < 0 or visited[c, u] == stamp or not _turn_ok(hd, d, turn):
+                    continue
+                if heuristic == HEUR_COST_TO_GO:
+                    v = cost[s, d] + ctg[slot, u, d]
+                    if not v < np.inf:
+                        continue
+                    val[m] = v
+                    if v < best:
+                        best = v
+                opt[m] = d
+                m += 1
+            if m == 0:
+                alive = False
+                break
+            total = 0.0
+            for i in range(m):
+                d = opt[i]
+                u = neighbor[s, d]
+                if heuristic == HEUR_COST_TO_GO:
+                    eta = 1.0 / (val[i] - best + eps)
+                else:
+                    dist = np.hypot((u % nx) * spacing - tx, (u // nx) * spacing - ty)
+                    eta = 1.0 / (max(cost[s, d], 1e-12) * max(dist, 0.5 * spacing))
+                tau = np.float64(tau_e[c, s, d])
+                if coupled:
+                    tau = tau * (n_uav - 1) / max(np.float64(other_p[c, u]), 1e-30)
+                total += _pow(tau, alpha) * _pow(eta, beta)
+                w[i] = total
+            r = draws[c, a, k] * total
+            pick = m - 1
+            for i in range(m):
+                if w[i] > r:
+                    pick = i
+                    break
+            d = opt[pick]
+            u = neighbor[s, d]
+            total_cost += cost[s, d]
+            k += 1
+            paths[c, a, k] = u
+            visited[c, u] = stamp
+            s = u
+            hd = d
+        lens[c, a] = k + 1
+        costs[c, a] = total_cost if alive else np.inf
+
+
 @njit(cache=True, parallel=True)
-def walk_colonies(
-    neighbor,
-    cost,
-    nx,
-    spacing,
-    starts,
-    heads,
-    targets,
-    heuristic,
-    ctg,
-    ctg_slot,
-    eps,
-    tau_e,
-    other_p,
-    n_uav,
-    alpha,
-    beta,
-    turn,
-    draws,
-    visited,
-    stamp0,
-    paths,
-    lens,
-    costs,
-):
+def walk_colonies(neighbor, cost, nx, spacing, starts, heads, targets, heuristic, ctg,
+                  ctg_slot, eps, tau_e, other_p, n_uav, alpha, beta, turn, draws, visited,
+                  stamp0, paths, lens, costs):
     """One iteration of every colony's ants (Eq. 11), colonies in parallel.
 
-    ``draws[c, a, k]`` in [0, 1) picks ant ``a``'s ``k``-th move. Writes ``paths[c, a]``
-    (nodes), ``lens[c, a]`` (nodes walked) and ``costs[c, a]`` (path cost, ``inf`` for a
-    dead ant: one with no allowed move or out of steps).
+    ``draws[c, a, k]`` in [0, 1) picks ant ``a``'s ``k``-th move: the first allowed move
+    whose cumulative weight ``tau^alpha * eta^beta`` exceeds ``draws * total``. Writes
+    ``paths[c, a]`` (nodes), ``lens[c, a]`` (nodes walked) and ``costs[c, a]`` (path cost,
+    ``inf`` for a dead ant: one with no allowed move or out of steps). ``visited`` holds
+    per-colony stamps; ant ``a`` uses stamp ``stamp0 + a + 1``.
     """
-    n_col, n_ant, max_steps = draws.shape
-    coupled = n_uav > 1
-    for c in prange(n_col):
-        w = np.empty(8)
-        opt = np.empty(8, dtype=np.int64)
-        val = np.empty(8)
-        target = targets[c]
-        tx = (target % nx) * spacing
-        ty = (target // nx) * spacing
-        slot = ctg_slot[c]
+    for c in prange(draws.shape[0]):
+        _walk_one(c, neighbor, cost, nx, spacing, starts[c], heads[c], targets[c], heuristic,
+                  ctg, ctg_slot[c], eps, tau_e, other_p, n_uav, alpha, beta, turn, draws,
+                  visited, stamp0, paths, lens, costs)
+
+
+@njit(cache=True)
+def _update_one(c, tau_e, tau_p, paths, lens, costs, cand_paths, cand_lens, cand_costs, nx,
+                rho, q, tau_min, tau_max, rule, clamp):
+    """Colony ``c``'s pheromone update (see :func:`update_pheromone`)."""
+    n_ant = costs.shape[1]
+    keep = np.float32(1.0 - rho)
+    te = tau_e[c]
+    tp = tau_p[c]
+    te *= keep
+    tp *= keep
+    n_alive = 0
+    mean = 0.0
+    best = np.inf
+    best_a = -1
+    for a in range(n_ant):
+        if costs[c, a] < np.inf:
+            n_alive += 1
+            mean += costs[c, a]
+            if costs[c, a] < best:
+                best = costs[c, a]
+                best_a = a
+    if rule == RULE_GLOBAL_BEST:
+        if cand_costs[c, 0] < np.inf:
+            _deposit(te, tp, cand_paths[c, 0], cand_lens[c, 0],
+                     q / max(cand_costs[c, 0], 1e-12), nx)
+    elif n_alive > 0:
+        mean /= n_alive
         for a in range(n_ant):
-            stamp = stamp0 + a + 1
-            s = starts[c]
-            hd = heads[c]
-            visited[c, s] = stamp
-            paths[c, a, 0] = s
-            total_cost = 0.0
-            k = 0
-            alive = True
-            while s != target:
-                if k == max_steps:
-                    alive = False
-                    break
-                m = 0
-                best = np.inf
-                for d in range(8):
-                    u = neighbor[s, d]
-                    if u < 0 or visited[c, u] == stamp or not _turn_ok(hd, d, turn):
-                        continue
-                    if heuristic == HEUR_COST_TO_GO:
-                        v = cost[s, d] + ctg[slot, u, d]
-                        if not v < np.inf:
-                            continue
-                        val[m] = v
-                        if v < best:
-                            best = v
-                    opt[m] = d
-                    m += 1
-                if m == 0:
-                    alive = False
-                    break
-                total = 0.0
-                for i in range(m):
-                    d = opt[i]
-                    u = neighbor[s, d]
-                    if heuristic == HEUR_COST_TO_GO:
-                        eta = 1.0 / (val[i] - best + eps)
-                    else:
-                        dist = np.hypot((u % nx) * spacing - tx, (u // nx) * spacing - ty)
-                        eta = 1.0 / (max(cost[s, d], 1e-12) * max(dist, 0.5 * spacing))
-                    tau = np.float64(tau_e[c, s, d])
-                    if coupled:
-                        tau = tau * (n_uav - 1) / max(np.float64(other_p[c, u]), 1e-30)
-                    total += _pow(tau, alpha) * _pow(eta, beta)
-                    w[i] = total
-                r = draws[c, a, k] * total
-                pick = m - 1
-                for i in range(m):
-                    if w[i] > r:
-                        pick = i
-                        break
-                d = opt[pick]
-                u = neighbor[s, d]
-                total_cost += cost[s, d]
-                k += 1
-                paths[c, a, k] = u
-                visited[c, u] = stamp
-                s = u
-                hd = d
-            lens[c, a] = k + 1
-            costs[c, a] = total_cost if alive else np.inf
+            j = costs[c, a]
+            if not j < np.inf:
+                continue
+            if rule == RULE_ITERATION_BEST and a != best_a:
+                continue
+            if rule == RULE_BELOW_MEAN and j > mean:
+                continue
+            _deposit(te, tp, paths[c, a], lens[c, a], q / max(j, 1e-12), nx)
+    if clamp:
+        lo = np.float32(tau_min)
+        hi = np.float32(tau_max)
+        for i in range(te.shape[0]):
+            for d in range(8):
+                te[i, d] = min(max(te[i, d], lo), hi)
+            tp[i] = min(max(tp[i], lo), hi)
 
 
 @njit(cache=True, parallel=True)
-def update_pheromone(
-    tau_e,
-    tau_p,
-    paths,
-    lens,
-    costs,
-    cand_paths,
-    cand_lens,
-    cand_costs,
-    nx,
-    rho,
-    q,
-    tau_min,
-    tau_max,
-    rule,
-    clamp,
-):
+def update_pheromone(tau_e, tau_p, paths, lens, costs, cand_paths, cand_lens, cand_costs, nx,
+                     rho, q, tau_min, tau_max, rule, clamp):
     """Evaporate, deposit ``Q / J_k`` on edges and nodes (Eqs. 12-17), clamp (Eq. 18).
 
-    ``rule``: below-mean (the paper's rule 1), iteration-best, global-best (the colony's
-    best candidate so far) or all ants (Ant System). Dead ants never deposit.
+    ``rule``: below-mean (the paper's rule 1: every living ant whose cost is at most its
+    colony's mean), iteration-best, global-best (the colony's best candidate so far) or
+    all ants (Ant System). Dead ants never deposit. ``clamp`` applies the Max-Min bounds.
     """
-    n_col, n_ant = costs.shape
-    keep = np.float32(1.0 - rho)
-    for c in prange(n_col):
-        tau_e[c] *= keep
-        tau_p[c] *= keep
-        n_alive = 0
-        mean = 0.0
-        best = np.inf
-        best_a = -1
-        for a in range(n_ant):
-            if costs[c, a] < np.inf:
-                n_alive += 1
-                mean += costs[c, a]
-                if costs[c, a] < best:
-                    best = costs[c, a]
-                    best_a = a
-        if rule == RULE_GLOBAL_BEST:
-            if cand_costs[c, 0] < np.inf:
-                _deposit(tau_e[c], tau_p[c], cand_paths[c, 0], cand_lens[c, 0],
-                         q / max(cand_costs[c, 0], 1e-12), nx)
-        elif n_alive > 0:
-            mean /= n_alive
-            for a in range(n_ant):
-                j = costs[c, a]
-                if not j < np.inf:
-                    continue
-                if rule == RULE_ITERATION_BEST and a != best_a:
-                    continue
-                if rule == RULE_BELOW_MEAN and j > mean:
-                    continue
-                _deposit(tau_e[c], tau_p[c], paths[c, a], lens[c, a], q / max(j, 1e-12), nx)
-        if clamp:
-            lo = np.float32(tau_min)
-            hi = np.float32(tau_max)
-            te = tau_e[c]
-            tp = tau_p[c]
-            for i in range(te.shape[0]):
-                for d in range(8):
-                    te[i, d] = min(max(te[i, d], lo), hi)
-                tp[i] = min(max(tp[i], lo), hi)
+    for c in prange(costs.shape[0]):
+        _update_one(c, tau_e, tau_p, paths, lens, costs, cand_paths, cand_lens, cand_costs,
+                    nx, rho, q, tau_min, tau_max, rule, clamp)
 
 
 @njit(cache=True, inline="always")
@@ -234,39 +216,68 @@ def _deposit(te, tp, path, n, amount, nx):
             te[u, _step_dir(u, path[k + 1], nx)] += amt
 
 
+@njit(cache=True)
+def _keep_one(c, paths, lens, costs, cand_paths, cand_lens, cand_costs):
+    """Colony ``c``'s candidate merge (see :func:`keep_candidates`)."""
+    n_ant = costs.shape[1]
+    n_keep = cand_costs.shape[1]
+    for a in range(n_ant):
+        j = costs[c, a]
+        if not j < cand_costs[c, n_keep - 1]:
+            continue
+        n = lens[c, a]
+        dup = False
+        for k in range(n_keep):
+            if cand_lens[c, k] == n and cand_costs[c, k] == j:
+                same = True
+                for i in range(n):
+                    if cand_paths[c, k, i] != paths[c, a, i]:
+                        same = False
+                        break
+                if same:
+                    dup = True
+                    break
+        if dup:
+            continue
+        pos = n_keep - 1
+        while pos > 0 and cand_costs[c, pos - 1] > j:
+            cand_costs[c, pos] = cand_costs[c, pos - 1]
+            cand_lens[c, pos] = cand_lens[c, pos - 1]
+            cand_paths[c, pos] = cand_paths[c, pos - 1]
+            pos -= 1
+        cand_costs[c, pos] = j
+        cand_lens[c, pos] = n
+        cand_paths[c, pos, :n] = paths[c, a, :n]
+
+
 @njit(cache=True, parallel=True)
 def keep_candidates(paths, lens, costs, cand_paths, cand_lens, cand_costs):
-    """Merge this iteration's living ants into each colony's cheapest distinct paths."""
-    n_col, n_ant = costs.shape
-    n_keep = cand_costs.shape[1]
-    for c in prange(n_col):
-        for a in range(n_ant):
-            j = costs[c, a]
-            if not j < cand_costs[c, n_keep - 1]:
-                continue
-            n = lens[c, a]
-            dup = False
-            for k in range(n_keep):
-                if cand_lens[c, k] == n and cand_costs[c, k] == j:
-                    same = True
-                    for i in range(n):
-                        if cand_paths[c, k, i] != paths[c, a, i]:
-                            same = False
-                            break
-                    if same:
-                        dup = True
-                        break
-            if dup:
-                continue
-            pos = n_keep - 1
-            while pos > 0 and cand_costs[c, pos - 1] > j:
-                cand_costs[c, pos] = cand_costs[c, pos - 1]
-                cand_lens[c, pos] = cand_lens[c, pos - 1]
-                cand_paths[c, pos] = cand_paths[c, pos - 1]
-                pos -= 1
-            cand_costs[c, pos] = j
-            cand_lens[c, pos] = n
-            cand_paths[c, pos, :n] = paths[c, a, :n]
+    """Merge this iteration's living ants into each colony's cheapest distinct paths.
+
+    Candidates stay sorted by cost; an ant's path enters when it is cheaper than the
+    worst kept one and not already kept; equal costs keep their arrival order.
+    """
+    for c in prange(costs.shape[0]):
+        _keep_one(c, paths, lens, costs, cand_paths, cand_lens, cand_costs)
+
+
+@njit(cache=True, parallel=True)
+def colony_iteration(neighbor, cost, nx, spacing, starts, heads, targets, heuristic, ctg,
+                     ctg_slot, eps, tau_e, tau_p, other_p, n_uav, alpha, beta, turn, draws,
+                     visited, stamp0, paths, lens, costs, cand_paths, cand_lens, cand_costs,
+                     rho, q, tau_min, tau_max, rule, clamp):
+    """:func:`walk_colonies`, :func:`keep_candidates` and :func:`update_pheromone` fused.
+
+    Each colony reads only ``other_p``, the other colonies' point pheromone of the
+    previous iteration, so the colonies run the three steps independently in parallel.
+    """
+    for c in prange(draws.shape[0]):
+        _walk_one(c, neighbor, cost, nx, spacing, starts[c], heads[c], targets[c], heuristic,
+                  ctg, ctg_slot[c], eps, tau_e, other_p, n_uav, alpha, beta, turn, draws,
+                  visited, stamp0, paths, lens, costs)
+        _keep_one(c, paths, lens, costs, cand_paths, cand_lens, cand_costs)
+        _update_one(c, tau_e, tau_p, paths, lens, costs, cand_paths, cand_lens, cand_costs,
+                    nx, rho, q, tau_min, tau_max, rule, clamp)
 
 
 # -- exact search on (node, heading) states ----------------------------------------------------
@@ -323,37 +334,37 @@ def cost_to_go(neighbor, cost, target, turn, blocked):
     ``u`` with heading ``a``, obeying the turning rule (``inf`` where none exists). Nodes
     with ``blocked[u]`` set may not be entered (the target never counts as blocked).
     Revisits are not excluded; callers check the extracted path.
+
+    The queue holds moves rather than states: ``E(w, b) = cost[w, b] + ctg[w + b, b]``.
+    The first move popped among those a heading ``a`` allows fixes ``ctg[w, a]``, which in
+    turn queues the one move into ``w`` with heading ``a``; so every move is queued once.
     """
     n = neighbor.shape[0]
     ctg = np.full((n, 8), np.inf)
-    done = np.zeros((n, 8), dtype=np.bool_)
-    # each settled state pushes at most 2 * turn + 1 others: this never overflows
-    cap = 8 * n * (2 * min(turn, 4) + 1) + 8
+    cap = 8 * n + 8
     keys = np.empty(cap)
     items = np.empty(cap, dtype=np.int64)
     size = 0
     for a in range(8):
         ctg[target, a] = 0.0
-        size = _heap_push(keys, items, size, 0.0, target * 8 + a)
+        x = neighbor[target, (a + 4) % 8]
+        if x >= 0 and x != target and not blocked[x] and cost[x, a] < np.inf:
+            size = _heap_push(keys, items, size, cost[x, a], x * 8 + a)
     while size > 0:
         size = _heap_pop(keys, items, size)
-        g = keys[size]
-        item = items[size]
-        v = item // 8
-        b = item % 8
-        if done[v, b]:
-            continue
-        done[v, b] = True
-        u = neighbor[v, (b + 4) % 8]
-        if u < 0 or u == target or blocked[u]:
-            continue
-        gu = g + cost[u, b]
-        if not gu < np.inf:
-            continue
+        e = keys[size]
+        w = items[size] // 8
+        b = items[size] % 8
         for a in range(8):
-            if _turn_ok(a, b, turn) and gu < ctg[u, a]:
-                ctg[u, a] = gu
-                size = _heap_push(keys, items, size, gu, u * 8 + a)
+            if not _turn_ok(a, b, turn) or ctg[w, a] < np.inf:
+                continue
+            ctg[w, a] = e
+            x = neighbor[w, (a + 4) % 8]
+            if x < 0 or x == target or blocked[x]:
+                continue
+            ex = cost[x, a] + e
+            if ex < np.inf:
+                size = _heap_push(keys, items, size, ex, x * 8 + a)
     return ctg
 
 
@@ -396,3 +407,32 @@ def cost_to_go_many(neighbor, cost, targets, turn, blocked):
     for k in prange(targets.shape[0]):
         out[k] = cost_to_go(neighbor, cost, targets[k], turn, blocked).astype(np.float32)
     return out
+
+
+@njit(cache=True)
+def node_cost_to_go(neighbor, cost, target, blocked):
+    """Reverse Dijkstra over nodes alone (no turning rule): a lower bound of :func:`cost_to_go`."""
+    n = neighbor.shape[0]
+    h = np.full(n, np.inf)
+    done = np.zeros(n, dtype=np.bool_)
+    cap = 8 * n + 8
+    keys = np.empty(cap)
+    items = np.empty(cap, dtype=np.int64)
+    h[target] = 0.0
+    size = _heap_push(keys, items, 0, 0.0, target)
+    while size > 0:
+        size = _heap_pop(keys, items, size)
+        g = keys[size]
+        v = items[size]
+        if done[v]:
+            continue
+        done[v] = True
+        for b in range(8):
+            u = neighbor[v, (b + 4) % 8]
+            if u < 0 or done[u] or blocked[u]:
+                continue
+            gu = g + cost[u, b]
+            if gu < h[u]:
+                h[u] = gu
+                size = _heap_push(keys, items, size, gu, u)
+    return h

@@ -174,17 +174,13 @@ class AntColonies:
                 break
             other = point_pheromone_others(tp)
             draws = rng.random((n_col, m, max_steps), dtype=np.float32)
-            K.walk_colonies(
+            K.colony_iteration(
                 mesh.neighbor, mesh.cost, mesh.nx, mesh.spacing_km, starts, heads, targets,
-                heur, ctg, ctg_slot, eps, te, other, n_col, self.alpha, self.beta, turn,
-                draws, visited, it * m, paths, lens, costs,
-            )
-            dead += np.count_nonzero(~np.isfinite(costs), axis=1)
-            K.keep_candidates(paths, lens, costs, cand_paths, cand_lens, cand_costs)
-            K.update_pheromone(
-                te, tp, paths, lens, costs, cand_paths, cand_lens, cand_costs, mesh.nx,
+                heur, ctg, ctg_slot, eps, te, tp, other, n_col, self.alpha, self.beta, turn,
+                draws, visited, it * m, paths, lens, costs, cand_paths, cand_lens, cand_costs,
                 self.rho, self.q, self.tau_min, self.tau_max, rule, self.max_min,
             )
+            dead += np.count_nonzero(~np.isfinite(costs), axis=1)
             convergence[it] = cand_costs[:, 0]
             done = it + 1
         results = []

@@ -1,0 +1,212 @@
+"""The dynamic mission: sensing, pop-ups, coordinated replanning and failure cases."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from uavplan.mesh import Mesh, allowed_turn
+from uavplan.mission import simulate
+from uavplan.planning import plan_team
+from uavplan.scenario import builtin_scenario, parse_scenario
+
+# small colonies keep the suite fast; the mission logic does not depend on their size
+FAST = {"ants": 10, "iterations": 10}
+
+
+def _scenario(name: str, **changes):
+    data = builtin_scenario(name).model_dump(mode="json")
+    data["planner"].update(FAST)
+    for key, value in changes.items():
+        data[key] = value
+    return parse_scenario(data, name)
+
+
+@pytest.fixture(scope="module")
+def paper():
+    return simulate(_scenario("paper_three_uav"))
+
+
+@pytest.fixture(scope="module")
+def common_target():
+    return simulate(_scenario("paper_two_uav_common_target"))
+
+
+def _kinds(mission) -> list[str]:
+    return [e.kind for e in mission.events]
+
+
+def test_no_popups_means_no_detection_and_no_replanning():
+    mission = simulate(_scenario("paper_two_uav_one_target"))
+    assert "detect" not in _kinds(mission)
+    assert "replan" not in _kinds(mission)
+    assert mission.replans == 0
+    assert all(u["status"] == "arrived" for u in mission.uavs)
+
+
+def test_detection_happens_exactly_at_the_sensing_distance(paper, common_target):
+    checked = 0
+    for mission in (paper, common_target):
+        sensor = mission.scenario.simulation.sensor_range_km
+        popups = mission.scenario.all_threats()
+        for e in mission.events:
+            if e.kind != "detect" or e.t_s <= popups[e.threat].appears_at_s:
+                continue
+            t = popups[e.threat]
+
+            def gap(time, t=t, m=mission):
+                return min(
+                    math.dist(m.position(u["id"], time), t.center_km) - t.radius_km
+                    for u in m.uavs
+                )
+
+            assert gap(e.t_s) == pytest.approx(sensor, abs=1e-6)
+            assert gap(e.t_s - 0.05) > sensor
+            checked += 1
+    assert checked >= 3
+
+
+def test_after_detection_no_track_enters_the_popup(paper, common_target):
+    for mission in (paper, common_target):
+        threats = mission.scenario.all_threats()
+        detections = [e for e in mission.events if e.kind == "detect"]
+        assert detections
+        for e in detections:
+            t = threats[e.threat]
+            for u in mission.uavs:
+                times = np.arange(e.t_s, u["arrival_s"], 0.1)
+                pos = np.array([mission.position(u["id"], s) for s in times])
+                dist = np.hypot(pos[:, 0] - t.center_km[0], pos[:, 1] - t.center_km[1])
+                assert dist.min() >= t.radius_km, (u["id"], e.threat)
+
+
+def test_all_uavs_arrive_within_one_step_of_the_planned_eta(paper, common_target):
+    for mission in (paper, common_target):
+        dt = mission.scenario.simulation.dt_s
+        eta = mission.plans[-1][2].eta_s
+        arrivals = [u["arrival_s"] for u in mission.uavs]
+        assert all(a is not None and abs(a - eta) <= dt for a in arrivals)
+        assert mission.arrival_spread_s <= dt
+        assert mission.arrival_spread_s == pytest.approx(max(arrivals) - min(arrivals))
+
+
+def test_closest_approach_is_reported_and_matches_the_tracks(paper):
+    tracks = [{round(p[0], 6): p[1:3] for p in u["track"]} for u in paper.uavs]
+    best = math.inf
+    for i in range(len(tracks)):
+        for j in range(i + 1, len(tracks)):
+            for t in tracks[i].keys() & tracks[j].keys():
+                best = min(best, math.dist(tracks[i][t], tracks[j][t]))
+    assert paper.min_separation_km == pytest.approx(best)
+
+
+def test_tracks_are_sampled_every_step_and_speeds_stay_in_range(paper):
+    dt = paper.scenario.simulation.dt_s
+    for u, spec in zip(paper.uavs, paper.scenario.uavs, strict=True):
+        track = np.array(u["track"])
+        steps = np.diff(track[:-1, 0])
+        assert np.allclose(steps, dt)
+        lo, hi = spec.speed_mps
+        assert np.all((track[:, 3] >= lo - 1e-9) & (track[:, 3] <= hi + 1e-9))
+        # the flown track moves no faster than the speed it records
+        moved = np.hypot(*np.diff(track[:, 1:3], axis=0).T) * 1000.0
+        fastest = np.maximum(track[1:, 3], track[:-1, 3])
+        assert np.all(moved <= fastest * np.diff(track[:, 0]) + 1e-6)
+
+
+def test_the_paper_mission_replans_more_than_once(paper):
+    replans = [e for e in paper.events if e.kind == "replan"]
+    assert len(replans) >= 2
+    assert paper.replans == len(replans)
+    for e in replans:
+        assert e.eta_s is not None and e.compute_s is not None and e.compute_s > 0
+    # each replan is a whole-team plan from the divert nodes, later than the one before
+    times = [t for t, _, _ in paper.plans]
+    assert times == sorted(times) and times[0] == 0.0
+
+
+def test_replanning_keeps_the_turning_rule_at_the_divert_node(paper):
+    mesh = Mesh.from_scenario(paper.scenario)
+    checked = 0
+    for _, cause, plan in paper.plans[1:]:
+        assert cause == "popup"
+        for u in plan.uavs:
+            nodes = u.chosen.nodes
+            if u.start_heading >= 0 and len(nodes) > 1:
+                assert allowed_turn(u.start_heading, mesh.direction(nodes[0], nodes[1]), 1)
+                checked += 1
+    assert checked
+
+
+def test_a_threat_update_triggers_a_replan():
+    mission = simulate(_scenario("threat_update"))
+    kinds = _kinds(mission)
+    assert "update" in kinds and "replan" in kinds
+    upd = next(e for e in mission.events if e.kind == "update")
+    assert upd.t_s == pytest.approx(40.0)
+    assert all(u["status"] == "arrived" for u in mission.uavs)
+
+
+def _with_popup(name: str, popup: dict, **planner):
+    data = builtin_scenario(name).model_dump(mode="json")
+    data["planner"].update(FAST, **planner)
+    data["popup_threats"] = [popup]
+    return parse_scenario(data, name)
+
+
+def test_popup_on_a_uav_position_is_survived_and_explained():
+    base = _scenario("paper_two_uav_one_target")
+    pre = plan_team(base)
+    u = pre.uavs[0]
+    where = u.trajectory.at(u.speed_mps * 20.0 / 1000.0)
+    sc = _with_popup("paper_two_uav_one_target",
+                     {"center_km": [float(where[0]), float(where[1])], "radius_km": 3.0,
+                      "grade": 2.0, "appears_at_s": 20.0})
+    mission = simulate(sc)
+    replan = next(e for e in mission.events if e.kind == "replan")
+    assert "inside a threat" in replan.detail
+    assert all(x["status"] in ("arrived", "aborted") for x in mission.uavs)
+    assert all(x["arrival_s"] is not None for x in mission.uavs)
+
+
+def test_popup_over_a_target_is_reported():
+    sc = _with_popup("paper_two_uav_one_target",
+                     {"center_km": [40.0, 66.0], "radius_km": 3.0, "grade": 2.0,
+                      "appears_at_s": 10.0})
+    mission = simulate(sc)
+    replans = [e for e in mission.events if e.kind == "replan"]
+    assert replans and "target of UAV-1, UAV-2 inside a threat" in replans[0].detail
+    assert all(x["status"] == "arrived" for x in mission.uavs)
+
+
+def test_impossible_simultaneous_arrival_is_said_and_every_uav_still_flies():
+    data = _scenario("paper_two_uav_common_target").model_dump(mode="json")
+    data["planner"]["hold"] = False
+    for u in data["uavs"]:
+        u["speed_mps"] = [280.0, 300.0]
+    # UAV-1's target is moved close, so that after the detour the windows cannot meet
+    data["uavs"][0]["target_km"] = [12.0, 60.0]
+    mission = simulate(parse_scenario(data, "impossible"))
+    statuses = [p.status for _, _, p in mission.plans]
+    assert "no_simultaneous_arrival" in statuses
+    said = [e for e in mission.events if "simultaneous arrival impossible" in e.detail]
+    assert said
+    assert all(x["status"] == "arrived" for x in mission.uavs)
+    assert mission.arrival_spread_s > mission.scenario.simulation.dt_s
+
+
+def test_mission_file_has_the_spec_fields(paper):
+    d = paper.to_dict()
+    for key in ("scenario", "seed", "plans", "events", "uavs", "arrival_spread_s",
+                "min_separation_km"):
+        assert key in d
+    for e in d["events"]:
+        assert set(e) >= {"t_s", "kind", "uav", "threat", "eta_s", "compute_s", "detail"}
+        assert e["kind"] in ("detect", "update", "replan", "arrive", "abort")
+    for u in d["uavs"]:
+        assert set(u) >= {"id", "track", "arrival_s", "threat_flown", "min_turn_radius_km"}
+        assert all(len(p) == 4 for p in u["track"])
+    assert d["plans"][0]["cause"] == "preplan"
+    assert len(d["plans"]) == 1 + paper.replans
