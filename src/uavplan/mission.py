@@ -227,6 +227,7 @@ def simulate(
     seed: int | None = None,
     algorithm: str | None = None,
     warm_start: bool = True,
+    replan: bool = True,
     progress=None,
 ) -> Mission:
     """Fly the scenario's mission: pre-plan, then fly, sense and replan until all arrive.
@@ -239,6 +240,8 @@ def simulate(
         Override the scenario's planner settings; replan ``k`` uses ``seed + k``.
     warm_start
         Keep the colonies' pheromone between plans (OMPL's ``clear_query``).
+    replan
+        ``False`` flies the pre-plan whatever is detected (a baseline for comparisons).
     progress
         Called as ``progress(t_s, eta_s)`` after every step, for progress bars.
     """
@@ -275,7 +278,7 @@ def simulate(
     for state in uavs:
         state.track.append([0.0, *map(float, state.position(0.0)), state.legs[0].speed_mps])
 
-    def replan(t: float, cause: str, k: int) -> None:
+    def team_replan(t: float, cause: str, k: int) -> None:
         nonlocal eta
         flying = [x for x in uavs if x.flying]
         if not flying:
@@ -318,8 +321,8 @@ def simulate(
                             f"threat {k} at ({d.x_km:g}, {d.y_km:g}) radius {d.radius_km:g} km "
                             f"grade {d.grade:g}"))
         hit = [x.id for x in uavs if x.flying and _inside(_remaining(x, t), d).any()]
-        if hit:
-            replan(t, "popup" if kind == "detect" else "update", k)
+        if hit and replan:
+            team_replan(t, "popup" if kind == "detect" else "update", k)
 
     updates = sorted(scenario.threat_updates, key=lambda u: u.at_s)
     n_upd = 0
