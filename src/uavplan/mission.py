@@ -157,10 +157,9 @@ class _World:
             scenario.popup_threats)
         self.mesh_index = {k: k for k in range(self.n_known)}  # threat -> index in mesh
         self.history = [[] for _ in self.discs]
+        # (from time, disc) of every threat as it really is, for the threat flown
+        self.versions = [[(self.appears[k], d)] for k, d in enumerate(self.discs)]
         self.mesh = mesh
-
-    def exists(self, k: int, t: float) -> bool:
-        return self.appears[k] <= t + 1e-12
 
     def learn(self, k: int, t: float) -> None:
         """Threat ``k`` becomes known (or its change is shared): update the mesh."""
@@ -171,8 +170,11 @@ class _World:
         else:
             self.mesh.set_threat(self.mesh_index[k], self.discs[k])
 
-    def existing(self, t: float) -> list[ThreatDisc]:
-        return [d for k, d in enumerate(self.discs) if self.exists(k, t)]
+    def change(self, k: int, t: float, disc: ThreatDisc) -> None:
+        """Threat ``k`` really changes at ``t`` (known to the team or not)."""
+        self.discs[k] = disc
+        self.versions[k].append((t, disc))
+        self.history[k].append({"t_s": t, "radius_km": disc.radius_km, "grade": disc.grade})
 
 
 def _inside(points: np.ndarray, disc: ThreatDisc) -> np.ndarray:
@@ -349,11 +351,8 @@ def simulate(
                 upd = updates[k]
                 n_upd += 1
                 old = world.discs[upd.threat]
-                world.discs[upd.threat] = ThreatDisc(
-                    old.x_km, old.y_km, upd.radius_km or old.radius_km, upd.grade or old.grade)
-                world.history[upd.threat].append(
-                    {"t_s": tau, "radius_km": world.discs[upd.threat].radius_km,
-                     "grade": world.discs[upd.threat].grade})
+                world.change(upd.threat, tau, ThreatDisc(
+                    old.x_km, old.y_km, upd.radius_km or old.radius_km, upd.grade or old.grade))
                 if world.known_since[upd.threat] is not None:
                     inform(tau, upd.threat, "update")
             else:
@@ -426,10 +425,15 @@ def _wrap(scenario, seed, plans, events, uavs, world, elapsed, dt) -> Mission:
         tr = np.array(x.track)
         flown = 0.0
         if len(tr) > 1:
-            for a, b in zip(tr[:-1], tr[1:], strict=True):
-                threats = world.existing(b[0])
-                if threats:
-                    flown += float(segment_threat_cost(a[1:3], b[1:3], threats)[0])
+            # each piece of track counts the threats as they were at its end
+            t_end = tr[1:, 0]
+            for versions in world.versions:
+                for v, (t_from, disc) in enumerate(versions):
+                    t_to = versions[v + 1][0] if v + 1 < len(versions) else math.inf
+                    on = (t_end >= t_from - 1e-12) & (t_end < t_to - 1e-12)
+                    if on.any():
+                        cost = segment_threat_cost(tr[:-1, 1:3][on], tr[1:, 1:3][on], [disc])
+                        flown += float(cost.sum())
         radii = [r for leg in x.legs
                  for r in [leg.trajectory.min_radius_km] if r is not None]
         out.append({
