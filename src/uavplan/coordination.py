@@ -21,6 +21,7 @@ __all__ = [
     "decide",
     "shared_nodes",
     "crossings",
+    "team_conflicts",
 ]
 
 Interval = tuple[float, float]
@@ -99,30 +100,47 @@ def _hold_plan(opt, vmin, vmax, radius_km, flight_s) -> tuple[float, tuple[int, 
 
 
 def _conflict_table(options, starts, targets):
-    """``table[(i, a, j, b)]``: nodes option ``a`` of UAV ``i`` shares with ``b`` of ``j``."""
-    users = defaultdict(list)
+    """``table[(i, a, j, b)]`` (``i < j``): nodes option ``a`` of UAV ``i`` shares with
+    option ``b`` of UAV ``j``, a common start or target excepted."""
+    node, uav, opt = [], [], []
     for i, opts in enumerate(options):
-        for a, opt in enumerate(opts):
-            for node in np.unique(opt.nodes):
-                users[int(node)].append((i, a))
+        for a, o in enumerate(opts):
+            u = np.unique(o.nodes)
+            node.append(u)
+            uav.append(np.full(len(u), i))
+            opt.append(np.full(len(u), a))
     table: dict[tuple[int, int, int, int], int] = defaultdict(int)
-    for node, who in users.items():
-        if len(who) < 2:
-            continue
+    if not node:
+        return table
+    node, uav, opt = np.concatenate(node), np.concatenate(uav), np.concatenate(opt)
+    order = np.lexsort((opt, uav, node))
+    node, uav, opt = node[order], uav[order], opt[order]
+    # only nodes used by two UAVs or more matter
+    first = np.concatenate([[True], node[1:] != node[:-1]])
+    group = np.cumsum(first) - 1
+    lo_uav = np.minimum.reduceat(uav, np.flatnonzero(first))
+    hi_uav = np.maximum.reduceat(uav, np.flatnonzero(first))
+    busy = (lo_uav != hi_uav)[group]
+    starts_, targets_ = np.asarray(starts), np.asarray(targets)
+    idx = np.flatnonzero(busy)
+    cuts = np.flatnonzero(np.diff(group[idx])) + 1
+    for at in np.split(idx, cuts) if len(idx) else []:
+        n = int(node[at[0]])
+        who = list(zip(uav[at].tolist(), opt[at].tolist(), strict=True))
         for x in range(len(who)):
             i, a = who[x]
             for y in range(x + 1, len(who)):
                 j, b = who[y]
                 if i == j:
                     continue
-                if (starts[i] == starts[j] == node) or (targets[i] == targets[j] == node):
+                if (starts_[i] == starts_[j] == n) or (targets_[i] == targets_[j] == n):
                     continue
                 table[(i, a, j, b)] += 1
     return table
 
 
 def _search(reach, base_cost, hold_cost, table, t0, earliest: bool, seeds=(),
-            budget: int = 50_000):
+            budget: int | None = None):
     """One option per UAV minimising (shared nodes, arrival time, cost) lexicographically
     (``earliest``) or (shared nodes, cost, arrival time).
 
@@ -133,9 +151,15 @@ def _search(reach, base_cost, hold_cost, table, t0, earliest: bool, seeds=(),
     depth-first branch and bound of at most ``budget`` steps.
     """
     n = len(reach)
+    budget = budget or (20_000 if n <= 12 else 4_000)
+    # earlier[i][a]: (j, b, shared) for the options of UAVs j < i that option a meets
+    earlier = [[[] for _ in r] for r in reach]
+    for (i, a, j, b), k in table.items():
+        lo, hi = ((i, a), (j, b)) if i < j else ((j, b), (i, a))
+        earlier[hi[0]][hi[1]].append((lo[0], lo[1], k))
 
     def added(i, a, chosen):
-        return sum(table.get((j, chosen[j], i, a), 0) for j in range(i))
+        return sum(k for j, b, k in earlier[i][a] if chosen[j] == b)
 
     def fits(i, a, t):
         return any(_contains(w, t) for w in reach[i][a])
@@ -334,28 +358,54 @@ def _contains(w: Interval, t: float) -> bool:
     return w[0] - tol <= t <= w[1] + tol
 
 
-def shared_nodes(a: np.ndarray, b: np.ndarray, exempt: set[int]) -> int:
-    """Nodes two paths share, except the exempt ones (a common start or target)."""
-    common = np.intersect1d(a, b)
-    return int(sum(1 for x in common if int(x) not in exempt))
+def team_conflicts(paths: list[np.ndarray], nx: int) -> tuple[int, int]:
+    """Shared nodes and crossings summed over every pair of paths.
+
+    A node counts once per pair of paths through it, except the first node shared by two
+    paths that start there and the last one shared by two that end there (a common start
+    or target). A crossing is a square whose two diagonals are flown by two paths.
+    """
+    owners, nodes, squares, slash = [], [], [], []
+    for k, p in enumerate(paths):
+        p = np.asarray(p, dtype=np.int64)
+        if len(p) == 0:
+            continue
+        u = np.unique(p)
+        nodes.append(u)
+        owners.append(np.full(len(u), k))
+        a, b = p[:-1], p[1:]
+        dx, dy = b % nx - a % nx, b // nx - a // nx
+        diag = (dx != 0) & (dy != 0)
+        sq = np.minimum(a % nx, b % nx) + np.minimum(a // nx, b // nx) * nx
+        key = np.unique(2 * sq[diag] + (dx[diag] * dy[diag] > 0))
+        squares.append(key)
+        slash.append(np.full(len(key), k))
+    if not nodes:
+        return 0, 0
+    _, count = np.unique(np.concatenate(nodes), return_counts=True)
+    shared = int((count * (count - 1) // 2).sum())
+    for ends in ([p[0] for p in paths if len(p)], [p[-1] for p in paths if len(p)]):
+        _, m = np.unique(np.asarray(ends), return_counts=True)
+        shared -= int((m * (m - 1) // 2).sum())
+    key = np.concatenate(squares)
+    who = np.concatenate(slash)
+    order = np.argsort(key, kind="stable")
+    key, who = key[order], who[order]
+    sq = key // 2
+    cross = 0
+    for s_id in np.unique(sq[1:][sq[1:] == sq[:-1]]):
+        here = sq == s_id
+        up = set(who[here & (key % 2 == 1)].tolist())
+        down = set(who[here & (key % 2 == 0)].tolist())
+        cross += sum(1 for i in up for j in down if i != j)
+    return shared, cross
+
+
+def shared_nodes(a: np.ndarray, b: np.ndarray) -> int:
+    """Nodes two paths share, except a common start or a common target."""
+    return team_conflicts([a, b], 1 << 30)[0]
 
 
 def crossings(a: np.ndarray, b: np.ndarray, nx: int) -> int:
     """Places where two paths cross between nodes: diagonal steps over the same square."""
-
-    def diagonals(p):
-        out = set()
-        for u, v in zip(p[:-1], p[1:], strict=True):
-            if u % nx != v % nx and u // nx != v // nx:
-                out.add((min(u, v), max(u, v)))
-        return out
-
-    count = 0
-    db = diagonals(b)
-    for lo, hi in diagonals(a):
-        # the other diagonal of the square spanned by lo and hi
-        x0, y0, x1, y1 = lo % nx, lo // nx, hi % nx, hi // nx
-        p, q = y0 * nx + x1, y1 * nx + x0
-        if (min(p, q), max(p, q)) in db:
-            count += 1
-    return count
+    return team_conflicts([a, b], nx)[1]

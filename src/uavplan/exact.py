@@ -28,10 +28,11 @@ def optimal_path(mesh, start, heading, target, turn, blocked=None) -> np.ndarray
         return np.array([start], dtype=np.int64)
     if blocked is None:
         blocked = np.zeros(mesh.n_nodes, dtype=np.bool_)
-    ctg = K.cost_to_go(mesh.neighbor, mesh.cost, target, turn, blocked)
-    path = K.descend(mesh.neighbor, mesh.cost, ctg, start, int(heading), target, turn, mesh.n_nodes)
+    path = K.astar_path(mesh.neighbor, mesh.cost, mesh.nx, mesh.spacing_km,
+                        1.0 - mesh.threat_weight, start, int(heading), target, turn, blocked)
     if len(path) == 0 or len(np.unique(path)) == len(path):
         return path
+    ctg = K.cost_to_go(mesh.neighbor, mesh.cost, target, turn, blocked)
     return _simple_bnb(mesh.neighbor, mesh.cost, ctg, start, int(heading), target, turn,
                        blocked, 5_000_000)
 

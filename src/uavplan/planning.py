@@ -15,7 +15,7 @@ import numpy as np
 from . import exact
 from .aco import AntColonies
 from .aco import _kernels as K
-from .coordination import Option, crossings, decide, shared_nodes
+from .coordination import Option, decide, shared_nodes, team_conflicts
 from .mesh import Mesh, turn_steps
 from .results import Candidate, TeamPlan, UavPlan
 from .scenario import Scenario, Uav
@@ -100,7 +100,9 @@ def _node_paths(scenario, mesh, uavs, deps, targets, algorithm, seed, colonies, 
     ctg = None
     if colonies.heuristic == "cost-to-go":
         blocked = np.zeros(mesh.n_nodes, dtype=np.bool_)
-        ctg = K.cost_to_go_many(mesh.neighbor, mesh.cost, uniq.astype(np.int64), turn, blocked)
+        # a node's cost-to-go, the same whatever the heading (a view, not 8 copies)
+        h = K.node_cost_to_go_many(mesh.neighbor, mesh.cost, uniq.astype(np.int64), blocked)
+        ctg = np.broadcast_to(h[:, :, None], (*h.shape, 8))
     # start == target after snapping: nothing to search
     trivial = starts == targets
     rng = np.random.default_rng(seed)
@@ -122,15 +124,6 @@ def _offer(mesh, cands: list, path, departure, uav) -> tuple[int, bool]:
     cands.append(make_candidate(mesh, path, departure.prefix_km, uav.target_km,
                                 uav.min_turn_radius_km))
     return len(cands) - 1, True
-
-
-def _shares(a, b, i, j, departures, targets) -> bool:
-    exempt = set()
-    if departures[i].node == departures[j].node:
-        exempt.add(int(departures[i].node))
-    if targets[i] == targets[j]:
-        exempt.add(int(targets[i]))
-    return shared_nodes(a, b, exempt) > 0
 
 
 def _reroute(mesh, i, choice, cands, departures, targets, turn) -> np.ndarray:
@@ -219,7 +212,7 @@ def plan_team(
     order = exact.priority_order(mesh, [d.node for d in departures], targets)
     turn = turn_steps(p.max_turn_deg)
     conflicted = bool(decision.conflicts)
-    for _ in range(len(uavs) if repair else 0):
+    for _ in range(min(len(uavs), 3) if repair else 0):
         if not decision.conflicts or decision.eta_s is None:
             break
         if deadline is not None and time.perf_counter() > deadline:
@@ -232,7 +225,7 @@ def plan_team(
             if choice[i] is None:
                 continue
             nodes_i = cands[i][choice[i]].nodes
-            if not any(_shares(nodes_i, cands[j][choice[j]].nodes, i, j, departures, targets)
+            if not any(shared_nodes(nodes_i, cands[j][choice[j]].nodes)
                        for j in order[:r] if choice[j] is not None):
                 continue
             path = _reroute(mesh, i, choice, cands, departures, targets, turn)
@@ -290,19 +283,7 @@ def plan_team(
             )
         )
 
-    shared = cross = 0
-    for i in range(len(plans)):
-        for j in range(i + 1, len(plans)):
-            a, b = plans[i].chosen, plans[j].chosen
-            if a is None or b is None:
-                continue
-            exempt = set()
-            if departures[i].node == departures[j].node:
-                exempt.add(int(departures[i].node))
-            if targets[i] == targets[j]:
-                exempt.add(int(targets[i]))
-            shared += shared_nodes(a.nodes, b.nodes, exempt)
-            cross += crossings(a.nodes, b.nodes, mesh.nx)
+    shared, cross = team_conflicts([u.chosen.nodes for u in plans if u.chosen], mesh.nx)
     team_status = decision.status
     if team_status == "hold":
         team_status = "ok"

@@ -56,7 +56,7 @@ def _step_dir(a, b, nx):
 
 @njit(cache=True)
 def _walk_one(c, neighbor, cost, nx, spacing, start, hd0, target, heuristic, ctg, slot, eps,
-              tau_e, other_p, n_uav, alpha, beta, turn, draws, visited, stamp0,
+              tau_e, tau_p, point_total, n_uav, alpha, beta, turn, draws, visited, stamp0,
               paths, lens, costs):
     """All ants of colony ``c`` (see :func:`walk_colonies`)."""
     n_ant, max_steps = draws.shape[1], draws.shape[2]
@@ -108,7 +108,8 @@ def _walk_one(c, neighbor, cost, nx, spacing, start, hd0, target, heuristic, ctg
                     eta = 1.0 / (max(cost[s, d], 1e-12) * max(dist, 0.5 * spacing))
                 tau = np.float64(tau_e[c, s, d])
                 if coupled:
-                    tau = tau * (n_uav - 1) / max(np.float64(other_p[c, u]), 1e-30)
+                    other = point_total[u] - np.float64(tau_p[c, u])
+                    tau = tau * (n_uav - 1) / max(other, 1e-30)
                 total += _pow(tau, alpha) * _pow(eta, beta)
                 w[i] = total
             r = draws[c, a, k] * total
@@ -131,19 +132,21 @@ def _walk_one(c, neighbor, cost, nx, spacing, start, hd0, target, heuristic, ctg
 
 @njit(cache=True, parallel=True)
 def walk_colonies(neighbor, cost, nx, spacing, starts, heads, targets, heuristic, ctg,
-                  ctg_slot, eps, tau_e, other_p, n_uav, alpha, beta, turn, draws, visited,
-                  stamp0, paths, lens, costs):
+                  ctg_slot, eps, tau_e, tau_p, point_total, n_uav, alpha, beta, turn, draws,
+                  visited, stamp0, paths, lens, costs):
     """One iteration of every colony's ants (Eq. 11), colonies in parallel.
 
     ``draws[c, a, k]`` in [0, 1) picks ant ``a``'s ``k``-th move: the first allowed move
     whose cumulative weight ``tau^alpha * eta^beta`` exceeds ``draws * total``. Writes
     ``paths[c, a]`` (nodes), ``lens[c, a]`` (nodes walked) and ``costs[c, a]`` (path cost,
     ``inf`` for a dead ant: one with no allowed move or out of steps). ``visited`` holds
-    per-colony stamps; ant ``a`` uses stamp ``stamp0 + a + 1``.
+    per-colony stamps; ant ``a`` uses stamp ``stamp0 + a + 1``. Eq. 10's coupling divides
+    by ``point_total[u] - tau_p[c, u]``, the other colonies' point pheromone on ``u``
+    (``point_total`` is the sum over all colonies, taken before the iteration).
     """
     for c in prange(draws.shape[0]):
         _walk_one(c, neighbor, cost, nx, spacing, starts[c], heads[c], targets[c], heuristic,
-                  ctg, ctg_slot[c], eps, tau_e, other_p, n_uav, alpha, beta, turn, draws,
+                  ctg, ctg_slot[c], eps, tau_e, tau_p, point_total, n_uav, alpha, beta, turn, draws,
                   visited, stamp0, paths, lens, costs)
 
 
@@ -263,17 +266,18 @@ def keep_candidates(paths, lens, costs, cand_paths, cand_lens, cand_costs):
 
 @njit(cache=True, parallel=True)
 def colony_iteration(neighbor, cost, nx, spacing, starts, heads, targets, heuristic, ctg,
-                     ctg_slot, eps, tau_e, tau_p, other_p, n_uav, alpha, beta, turn, draws,
+                     ctg_slot, eps, tau_e, tau_p, point_total, n_uav, alpha, beta, turn, draws,
                      visited, stamp0, paths, lens, costs, cand_paths, cand_lens, cand_costs,
                      rho, q, tau_min, tau_max, rule, clamp):
     """:func:`walk_colonies`, :func:`keep_candidates` and :func:`update_pheromone` fused.
 
-    Each colony reads only ``other_p``, the other colonies' point pheromone of the
-    previous iteration, so the colonies run the three steps independently in parallel.
+    Each colony reads the other colonies' point pheromone of the previous iteration only
+    through ``point_total`` (and its own, which it changes only after its walk), so the
+    colonies run the three steps independently in parallel.
     """
     for c in prange(draws.shape[0]):
         _walk_one(c, neighbor, cost, nx, spacing, starts[c], heads[c], targets[c], heuristic,
-                  ctg, ctg_slot[c], eps, tau_e, other_p, n_uav, alpha, beta, turn, draws,
+                  ctg, ctg_slot[c], eps, tau_e, tau_p, point_total, n_uav, alpha, beta, turn, draws,
                   visited, stamp0, paths, lens, costs)
         _keep_one(c, paths, lens, costs, cand_paths, cand_lens, cand_costs)
         _update_one(c, tau_e, tau_p, paths, lens, costs, cand_paths, cand_lens, cand_costs,
@@ -400,15 +404,6 @@ def descend(neighbor, cost, ctg, start, head, target, turn, max_len):
     return path[:n]
 
 
-@njit(cache=True, parallel=True)
-def cost_to_go_many(neighbor, cost, targets, turn, blocked):
-    """:func:`cost_to_go` towards each of ``targets`` (in parallel), as float32 ``(T, n, 8)``."""
-    out = np.empty((targets.shape[0], neighbor.shape[0], 8), dtype=np.float32)
-    for k in prange(targets.shape[0]):
-        out[k] = cost_to_go(neighbor, cost, targets[k], turn, blocked).astype(np.float32)
-    return out
-
-
 @njit(cache=True)
 def node_cost_to_go(neighbor, cost, target, blocked):
     """Reverse Dijkstra over nodes alone (no turning rule): a lower bound of :func:`cost_to_go`."""
@@ -436,3 +431,82 @@ def node_cost_to_go(neighbor, cost, target, blocked):
                 h[u] = gu
                 size = _heap_push(keys, items, size, gu, u)
     return h
+
+
+@njit(cache=True, parallel=True)
+def node_cost_to_go_many(neighbor, cost, targets, blocked):
+    """:func:`node_cost_to_go` towards each of ``targets`` (in parallel), float32 ``(T, n)``."""
+    out = np.empty((targets.shape[0], neighbor.shape[0]), dtype=np.float32)
+    for k in prange(targets.shape[0]):
+        out[k] = node_cost_to_go(neighbor, cost, targets[k], blocked).astype(np.float32)
+    return out
+
+
+@njit(cache=True)
+def astar_path(neighbor, cost, nx, spacing, fuel_weight, start, head, target, turn, blocked):
+    """The cheapest turn-constrained path ``start -> target`` by a reverse A* search.
+
+    The same search as :func:`cost_to_go`, from the target, ordered by the move value plus
+    ``fuel_weight`` times the octile distance to ``start`` (a lower bound: every edge
+    costs at least its fuel part), and stopped at the first move out of ``start`` that
+    ``head`` allows. Returns the nodes (empty when the target cannot be reached);
+    revisits are not excluded.
+    """
+    n = neighbor.shape[0]
+    sx = start % nx
+    sy = start // nx
+    ctg = np.full((n, 8), np.inf)
+    via = np.full((n, 8), -1, dtype=np.int8)
+    value = np.empty((n, 8))
+    cap = 8 * n + 8
+    keys = np.empty(cap)
+    items = np.empty(cap, dtype=np.int64)
+    size = 0
+    root2 = np.sqrt(2.0) - 1.0
+    for a in range(8):
+        ctg[target, a] = 0.0
+        x = neighbor[target, (a + 4) % 8]
+        if x >= 0 and x != target and not blocked[x] and cost[x, a] < np.inf:
+            value[x, a] = cost[x, a]
+            dx = abs(x % nx - sx)
+            dy = abs(x // nx - sy)
+            h = fuel_weight * spacing * (max(dx, dy) + root2 * min(dx, dy))
+            size = _heap_push(keys, items, size, cost[x, a] + h, x * 8 + a)
+    while size > 0:
+        size = _heap_pop(keys, items, size)
+        w = items[size] // 8
+        b = items[size] % 8
+        e = value[w, b]
+        if w == start:
+            if not _turn_ok(head, b, turn):
+                continue
+            out = np.empty(n + 1, dtype=np.int64)
+            out[0] = start
+            k = 1
+            s = start
+            d = b
+            while True:
+                u = neighbor[s, d]
+                out[k] = u
+                k += 1
+                if u == target or k > n:
+                    break
+                d = via[u, d]
+                s = u
+            return out[:k]
+        for a in range(8):
+            if not _turn_ok(a, b, turn) or ctg[w, a] < np.inf:
+                continue
+            ctg[w, a] = e
+            via[w, a] = b
+            x = neighbor[w, (a + 4) % 8]
+            if x < 0 or x == target or blocked[x]:
+                continue
+            ex = cost[x, a] + e
+            if ex < np.inf:
+                value[x, a] = ex
+                dx = abs(x % nx - sx)
+                dy = abs(x // nx - sy)
+                h = fuel_weight * spacing * (max(dx, dy) + root2 * min(dx, dy))
+                size = _heap_push(keys, items, size, ex + h, x * 8 + a)
+    return np.empty(0, dtype=np.int64)

@@ -172,11 +172,11 @@ class AntColonies:
             if deadline is not None and it > 0 and time.perf_counter() > deadline:
                 timed_out = True
                 break
-            other = point_pheromone_others(tp)
+            total = tp.sum(axis=0, dtype=np.float64)
             draws = rng.random((n_col, m, max_steps), dtype=np.float32)
             K.colony_iteration(
                 mesh.neighbor, mesh.cost, mesh.nx, mesh.spacing_km, starts, heads, targets,
-                heur, ctg, ctg_slot, eps, te, tp, other, n_col, self.alpha, self.beta, turn,
+                heur, ctg, ctg_slot, eps, te, tp, total, n_col, self.alpha, self.beta, turn,
                 draws, visited, it * m, paths, lens, costs, cand_paths, cand_lens, cand_costs,
                 self.rho, self.q, self.tau_min, self.tau_max, rule, self.max_min,
             )
@@ -197,9 +197,3 @@ class AntColonies:
                 )
             )
         return results, timed_out
-
-
-def point_pheromone_others(tau_point: np.ndarray) -> np.ndarray:
-    """``sum_{j != i} tau_p[j, u]`` for every colony ``i`` (Eq. 10's denominator)."""
-    total = tau_point.sum(axis=0, dtype=np.float64)
-    return (total[None, :] - tau_point).astype(np.float32)
