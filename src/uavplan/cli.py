@@ -427,6 +427,141 @@ def export(
         out.print(f"wrote {', '.join(str(p) for p in files)}")
 
 
+def _sweep_client(scheduler: str | None, workers: int):
+    """A client of the cluster at ``scheduler`` (the caller's: never shut down), or of a new
+    local cluster of worker processes, returned so that it is closed after the run."""
+    import logging
+
+    from distributed import Client, LocalCluster
+
+    if scheduler is not None:
+        try:
+            return Client(scheduler, timeout="10s"), None
+        except (OSError, TimeoutError, ValueError) as e:
+            raise UsageError(f"--scheduler: cannot connect to {scheduler}: {e}") from None
+    # the processes are the parallelism: one numba thread each
+    cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                           dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR,
+                           env={"NUMBA_NUM_THREADS": "1"})
+    return Client(cluster), cluster
+
+
+@contextlib.contextmanager
+def _sweep_bar(total: int, done: int, quiet: bool):
+    """Yield ``advance(row)`` driving a bar of done/total, failures and ETA on a terminal."""
+    from rich.progress import (
+        BarColumn,
+        MofNCompleteColumn,
+        Progress,
+        TextColumn,
+        TimeRemainingColumn,
+    )
+
+    bar = Progress(TextColumn("sweep"), BarColumn(), MofNCompleteColumn(),
+                   TextColumn("{task.fields[failed]} failed"), TextColumn("ETA"),
+                   TimeRemainingColumn(), console=err, disable=quiet or not err.is_terminal)
+    with bar:
+        task = bar.add_task("sweep", total=total, completed=done, failed=0)
+
+        def advance(row: dict) -> None:
+            failed = bar.tasks[0].fields["failed"] + (row["error"] is not None)
+            bar.update(task, advance=1, failed=failed)
+
+        yield advance
+
+
+@app.command("sweep")
+@_guard
+def sweep_command(
+    sweep_file: Annotated[str, typer.Argument(metavar="SWEEP", help="Sweep file (YAML/JSON).")],
+    out_path: Annotated[Path, typer.Option(
+        "--out", "-o", help="Results folder: one parquet part per finished item.")
+    ] = Path("results.parquet"),
+    scheduler: Annotated[str | None, typer.Option(
+        "--scheduler", help="Address of a running Dask scheduler, tcp://host:port "
+                            "(default: start a local cluster).")] = None,
+    workers: Annotated[int | None, typer.Option(
+        "--workers", "-w", help="Worker processes of the local cluster (default 2).")] = None,
+    limit: Annotated[int | None, typer.Option(
+        "--limit", help="Run only the first N items; a later run continues.")] = None,
+    force: Annotated[bool, typer.Option(
+        "--force", help="Start over in a folder that holds other results.")] = False,
+    quiet: Quiet = False,
+) -> None:
+    """Run a sweep on Dask; finished items are kept, so the same command resumes."""
+    from . import sweep as sw
+
+    spec = sw.load_sweep(sweep_file)
+    if workers is not None and scheduler is not None:
+        raise UsageError("--workers: the cluster at --scheduler has its own workers")
+    if workers is not None and not 1 <= workers <= 256:
+        raise UsageError(f"--workers: {workers} is outside 1..256")
+    if limit is not None and limit < 1:
+        raise UsageError(f"--limit: {limit} is below 1")
+    try:
+        store = sw.results_store(out_path, spec, force=force)
+    except ScenarioError as e:
+        raise UsageError(f"--out: {e}") from None
+    total = min(limit or len(spec.items()), len(spec.items()))
+    todo = sw.pending_items(spec, store, limit)
+    if not todo:
+        if not quiet:
+            out.print(f"nothing to run: all {total} items are in {out_path}")
+        return
+    client, cluster = _sweep_client(scheduler, workers or 2)
+    failed = 0
+    try:
+        with _sweep_bar(total, total - len(todo), quiet) as advance:
+            for row in sw.run_items(client, spec, todo, store):
+                failed += row["error"] is not None
+                advance(row)
+    except sw.ClusterError as e:
+        err.print(f"[bold red]error:[/] {e}", markup=True, soft_wrap=True)
+        raise typer.Exit(1) from None
+    except KeyboardInterrupt:
+        err.print(f"interrupted: finished items are in {out_path}; run the same command to "
+                  "continue")
+        raise typer.Exit(130) from None
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+    if not quiet:
+        out.print(f"ran {len(todo)} items ({failed} failed), {total - len(todo)} were done "
+                  f"before; results in {out_path}")
+
+
+@app.command("sweep-report")
+@_guard
+def sweep_report(
+    results: Annotated[Path, typer.Argument(metavar="RESULTS",
+                                            help="Results folder written by uavplan sweep.")],
+    out_dir: Annotated[Path, typer.Option(
+        "--out", "-o", help="Folder for summary.csv, summary.md and by_<parameter>.png.")
+    ] = Path("sweep-report"),
+    force: Force = False,
+    quiet: Quiet = False,
+) -> None:
+    """Summarize a sweep per parameter setting; plot the summary against each parameter."""
+    from . import sweep as sw
+    from .sweep_plots import marginal_png
+
+    res = sw.read_results(results)
+    _check_folder(out_dir)
+    rows = sw.summarize(res)
+    title = f"{res.name}: {res.table.num_rows} of {res.items} items"
+    markdown = sw.summary_markdown(rows, title)
+    files = {out_dir / "summary.csv": sw.summary_csv(rows), out_dir / "summary.md": markdown}
+    for p in res.params:
+        by_value = sw.summarize(res, by=[p])
+        if len(by_value) > 1:
+            files[out_dir / f"by_{p}.png"] = marginal_png(p, by_value, res.name)
+    _write_files(files, force)
+    if not quiet:
+        out.print(markdown, markup=False, soft_wrap=True, end="")
+        out.print(f"wrote {', '.join(str(p) for p in files)}")
+
+
 @app.command("scenarios")
 def list_scenarios() -> None:
     """List the built-in scenarios (usable by name wherever a scenario file is asked)."""

@@ -35,9 +35,11 @@ class Mesh:
     """Nodes at ``(i*h, j*h)``, node index ``j * nx + i``, with edge-cost arrays.
 
     ``neighbor[n, d]`` is the node one step in direction ``d`` from ``n`` (-1 outside the
-    region); ``cost[n, d]`` is Eq. 3's ``J`` of that edge (``inf`` where there is none),
-    ``threat_cost`` and ``step_km`` its parts. The arrays are updated in place when a threat
-    is added or changed, so planners holding them see the change.
+    region); ``cost[n, d]`` is the planning cost of that edge (``inf`` where there is
+    none): Eq. 3's ``J`` from its parts ``threat_cost`` and ``step_km``, plus
+    ``keep_out_per_km * step_km`` when the edge samples a point inside a threat. The
+    arrays are updated in place when a threat is added or changed, so planners holding
+    them see the change.
     """
 
     def __init__(
@@ -47,6 +49,7 @@ class Mesh:
         spacing_km: float,
         threats: Sequence[ThreatDisc] = (),
         threat_weight: float = 0.75,
+        keep_out_per_km: float = 0.0,
     ) -> None:
         h = float(spacing_km)
         self.spacing_km = h
@@ -54,6 +57,7 @@ class Mesh:
         self.ny = int(round(height_km / h)) + 1
         self.n_nodes = self.nx * self.ny
         self.threat_weight = float(threat_weight)
+        self.keep_out_per_km = float(keep_out_per_km)
         self.threats: list[ThreatDisc] = list(threats)
 
         n = np.arange(self.n_nodes)
@@ -82,6 +86,7 @@ class Mesh:
             scenario.region.spacing_km,
             [ThreatDisc(*t.center_km, t.radius_km, t.grade) for t in threats],
             scenario.cost.threat_weight,
+            scenario.cost.keep_out_per_km,
         )
 
     # -- geometry ---------------------------------------------------------------------------
@@ -136,7 +141,8 @@ class Mesh:
         f = self.threat_weight
         tc = self.step_km * self._threat_sum[nodes]
         self.threat_cost[nodes] = np.where(self._valid[nodes], tc, np.inf)
-        total = f * tc + (1.0 - f) * self.step_km
+        inside = self._threat_sum[nodes] > 0.0
+        total = f * tc + (1.0 - f) * self.step_km + self.keep_out_per_km * self.step_km * inside
         self.cost[nodes] = np.where(self._valid[nodes], total, np.inf)
 
     def set_threat(self, index: int | None, threat: ThreatDisc) -> np.ndarray:

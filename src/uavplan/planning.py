@@ -53,8 +53,10 @@ def make_candidate(
     nodes = np.asarray(nodes, dtype=np.int64)
     node_pts = mesh.xy(nodes).astype(float)
     dirs = mesh.directions(nodes)
-    threat = float(mesh.threat_cost[nodes[:-1], dirs].sum())
+    edge_threat = mesh.threat_cost[nodes[:-1], dirs]
+    threat = float(edge_threat.sum())
     length = float(mesh.step_km[dirs].sum())
+    inside = float(mesh.step_km[dirs][edge_threat > 0].sum())
     head = [np.asarray(q, dtype=float) for q in prefix_km]
     if head and np.all(np.abs(head[-1] - node_pts[0]) <= 1e-9):
         head.pop()
@@ -65,8 +67,11 @@ def make_candidate(
         legs.append((pts[-2], pts[-1]))
     if legs:
         p, q = np.array([a for a, _ in legs]), np.array([b for _, b in legs])
-        threat += float(segment_threat_cost(p, q, mesh.threats).sum())
-        length += float(np.hypot(*(q - p).T).sum())
+        leg_threat = segment_threat_cost(p, q, mesh.threats)
+        leg_len = np.hypot(*(q - p).T)
+        threat += float(leg_threat.sum())
+        length += float(leg_len.sum())
+        inside += float(leg_len[leg_threat > 0].sum())
     pts = np.array(pts)
     f = mesh.threat_weight
     return Candidate(
@@ -75,7 +80,8 @@ def make_candidate(
         length_km=length,
         cost=f * threat + (1 - f) * length,
         threat=threat,
-        trajectory=smooth_path(pts, min_radius_km),
+        trajectory=smooth_path(pts, min_radius_km, threats=mesh.threats),
+        inside_km=inside,
     )
 
 
@@ -195,7 +201,8 @@ def plan_team(
 
     def decide_now():
         return decide(
-            [[Option(c.nodes, c.cost, c.trajectory.length_km) for c in cs] for cs in cands],
+            [[Option(c.nodes, c.planning_cost(mesh.keep_out_per_km), c.trajectory.length_km)
+              for c in cs] for cs in cands],
             [tuple(u.speed_mps) for u in uavs],
             [u.min_turn_radius_km for u in uavs],
             [d.offset_s for d in departures],
@@ -262,7 +269,8 @@ def plan_team(
             traj = chosen.trajectory
             if decision.hold[i] is not None:
                 loops, radius = decision.hold[i]
-                traj = smooth_path(chosen.waypoints_km, u.min_turn_radius_km, loops, radius)
+                traj = smooth_path(chosen.waypoints_km, u.min_turn_radius_km, loops, radius,
+                                   mesh.threats)
         plans.append(
             UavPlan(
                 id=u.id,

@@ -29,6 +29,11 @@ class Candidate:
     cost: float
     threat: float
     trajectory: Trajectory
+    inside_km: float = 0.0  # length of edges that pass inside a threat
+
+    def planning_cost(self, keep_out_per_km: float) -> float:
+        """The cost the planners and the decider rank by: Eq. 3 plus the keep-out term."""
+        return self.cost + keep_out_per_km * self.inside_km
 
     @property
     def fuel(self) -> float:
@@ -84,6 +89,7 @@ class UavPlan:
                 "threat": c.threat,
                 "fuel": c.fuel,
             } if c else None,
+            "inside_threat_km": c.inside_km if c else 0.0,
             "candidates": [
                 {"waypoints_km": k.waypoints_km.tolist(), "length_km": k.length_km,
                  "cost": k.cost, "flown_length_km": k.trajectory.length_km,

@@ -67,9 +67,16 @@ class Region(_Model):
 
 
 class Cost(_Model):
-    """Eq. 3: ``J = f * J_threat + (1 - f) * J_fuel``."""
+    """Eq. 3: ``J = f * J_threat + (1 - f) * J_fuel``, plus a keep-out term for planning.
+
+    ``keep_out_per_km`` is added, per km, to every edge that passes inside a threat, so
+    that the planners go round a threat whenever any way round exists and cross one only
+    when they must (a start, a target or a UAV inside it, or no gap). It steers the search
+    only: reported costs are Eq. 3's. ``0`` plans with the paper's soft costs alone.
+    """
 
     threat_weight: float = Field(0.75, ge=0, le=1)
+    keep_out_per_km: float = Field(1000.0, ge=0, le=1e9)
 
 
 class Threat(_Model):
