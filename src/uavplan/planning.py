@@ -244,7 +244,7 @@ def plan_team(
             break
         seeds.append(choice)
         decision = decide_now()
-    if repair and conflicted:
+    if repair and conflicted and (deadline is None or time.perf_counter() < deadline):
         # the prioritized plan is one more candidate per UAV
         heads = [d.heading for d in departures]
         starts = [d.node for d in departures]
@@ -306,6 +306,8 @@ def plan_team(
     return TeamPlan(
         scenario=scenario.name,
         planner=_planner_name(algorithm, p.heuristic),
+        planner_status="timeout" if timed_out else (
+            "exact" if algorithm == "exact" else "approximate"),
         seed=int(seed),
         status=team_status,
         eta_s=decision.eta_s,

@@ -124,6 +124,7 @@ class TeamPlan:
     threat_weight: float
     notes: list[str] = field(default_factory=list)
     scenario_data: dict | None = None  # the validated scenario, for plots and exports
+    planner_status: str = "approximate"  # OMPL-like: exact | approximate | timeout
 
     def uav(self, uav_id: str) -> UavPlan:
         return next(u for u in self.uavs if u.id == uav_id)
@@ -137,6 +138,7 @@ class TeamPlan:
             "planner": self.planner,
             "seed": self.seed,
             "status": self.status,
+            "planner_status": self.planner_status,
             "eta_s": self.eta_s,
             "uavs": [u.to_dict(self.threat_weight) for u in self.uavs],
             "conflicts": {

@@ -57,16 +57,16 @@ def _step_dir(a, b, nx):
 @njit(cache=True)
 def _walk_one(c, neighbor, cost, nx, spacing, start, hd0, target, heuristic, ctg, slot, eps,
               tau_e, tau_p, point_total, n_uav, alpha, beta, turn, draws, visited, stamp0,
-              paths, lens, costs):
-    """All ants of colony ``c`` (see :func:`walk_colonies`)."""
-    n_ant, max_steps = draws.shape[1], draws.shape[2]
+              paths, lens, costs, a0, a1):
+    """Ants ``a0 .. a1 - 1`` of colony ``c`` (see :func:`walk_colonies`)."""
+    max_steps = draws.shape[2]
     coupled = n_uav > 1
     w = np.empty(8)
     opt = np.empty(8, dtype=np.int64)
     val = np.empty(8)
     tx = (target % nx) * spacing
     ty = (target // nx) * spacing
-    for a in range(n_ant):
+    for a in range(a0, a1):
         stamp = stamp0 + a + 1
         s = start
         hd = hd0
@@ -147,7 +147,7 @@ def walk_colonies(neighbor, cost, nx, spacing, starts, heads, targets, heuristic
     for c in prange(draws.shape[0]):
         _walk_one(c, neighbor, cost, nx, spacing, starts[c], heads[c], targets[c], heuristic,
                   ctg, ctg_slot[c], eps, tau_e, tau_p, point_total, n_uav, alpha, beta, turn, draws,
-                  visited, stamp0, paths, lens, costs)
+                  visited, stamp0, paths, lens, costs, 0, draws.shape[1])
 
 
 @njit(cache=True)
@@ -220,11 +220,10 @@ def _deposit(te, tp, path, n, amount, nx):
 
 
 @njit(cache=True)
-def _keep_one(c, paths, lens, costs, cand_paths, cand_lens, cand_costs):
-    """Colony ``c``'s candidate merge (see :func:`keep_candidates`)."""
-    n_ant = costs.shape[1]
+def _keep_one(c, paths, lens, costs, cand_paths, cand_lens, cand_costs, a0, a1):
+    """Colony ``c``'s candidate merge of ants ``a0 .. a1 - 1`` (see :func:`keep_candidates`)."""
     n_keep = cand_costs.shape[1]
-    for a in range(n_ant):
+    for a in range(a0, a1):
         j = costs[c, a]
         if not j < cand_costs[c, n_keep - 1]:
             continue
@@ -261,27 +260,30 @@ def keep_candidates(paths, lens, costs, cand_paths, cand_lens, cand_costs):
     worst kept one and not already kept; equal costs keep their arrival order.
     """
     for c in prange(costs.shape[0]):
-        _keep_one(c, paths, lens, costs, cand_paths, cand_lens, cand_costs)
+        _keep_one(c, paths, lens, costs, cand_paths, cand_lens, cand_costs, 0, costs.shape[1])
 
 
 @njit(cache=True, parallel=True)
 def colony_iteration(neighbor, cost, nx, spacing, starts, heads, targets, heuristic, ctg,
                      ctg_slot, eps, tau_e, tau_p, point_total, n_uav, alpha, beta, turn, draws,
                      visited, stamp0, paths, lens, costs, cand_paths, cand_lens, cand_costs,
-                     rho, q, tau_min, tau_max, rule, clamp):
-    """:func:`walk_colonies`, :func:`keep_candidates` and :func:`update_pheromone` fused.
+                     rho, q, tau_min, tau_max, rule, clamp, a0, a1, update):
+    """:func:`walk_colonies` and :func:`keep_candidates` for ants ``a0 .. a1 - 1`` and,
+    with ``update``, :func:`update_pheromone` over all ants: fused, colonies in parallel.
 
     Each colony reads the other colonies' point pheromone of the previous iteration only
-    through ``point_total`` (and its own, which it changes only after its walk), so the
-    colonies run the three steps independently in parallel.
+    through ``point_total`` (and its own, which it changes only after all its ants have
+    walked), so the colonies run independently. Walking an iteration's ants in several
+    calls gives the same result as one call; the caller may stop between calls.
     """
     for c in prange(draws.shape[0]):
         _walk_one(c, neighbor, cost, nx, spacing, starts[c], heads[c], targets[c], heuristic,
-                  ctg, ctg_slot[c], eps, tau_e, tau_p, point_total, n_uav, alpha, beta, turn, draws,
-                  visited, stamp0, paths, lens, costs)
-        _keep_one(c, paths, lens, costs, cand_paths, cand_lens, cand_costs)
-        _update_one(c, tau_e, tau_p, paths, lens, costs, cand_paths, cand_lens, cand_costs,
-                    nx, rho, q, tau_min, tau_max, rule, clamp)
+                  ctg, ctg_slot[c], eps, tau_e, tau_p, point_total, n_uav, alpha, beta, turn,
+                  draws, visited, stamp0, paths, lens, costs, a0, a1)
+        _keep_one(c, paths, lens, costs, cand_paths, cand_lens, cand_costs, a0, a1)
+        if update:
+            _update_one(c, tau_e, tau_p, paths, lens, costs, cand_paths, cand_lens, cand_costs,
+                        nx, rho, q, tau_min, tau_max, rule, clamp)
 
 
 # -- exact search on (node, heading) states ----------------------------------------------------

@@ -168,21 +168,31 @@ class AntColonies:
         dead = np.zeros(n_col, dtype=np.int64)
         timed_out = False
         done = 0
+        # ants walk in batches of about 200k steps so that a deadline is seen in time
+        batch = max(1, min(m, 200_000 // max(1, n_col * max_steps)))
         for it in range(self.iterations):
             if deadline is not None and it > 0 and time.perf_counter() > deadline:
                 timed_out = True
                 break
             total = tp.sum(axis=0, dtype=np.float64)
             draws = rng.random((n_col, m, max_steps), dtype=np.float32)
-            K.colony_iteration(
-                mesh.neighbor, mesh.cost, mesh.nx, mesh.spacing_km, starts, heads, targets,
-                heur, ctg, ctg_slot, eps, te, tp, total, n_col, self.alpha, self.beta, turn,
-                draws, visited, it * m, paths, lens, costs, cand_paths, cand_lens, cand_costs,
-                self.rho, self.q, self.tau_min, self.tau_max, rule, self.max_min,
-            )
-            dead += np.count_nonzero(~np.isfinite(costs), axis=1)
+            for a0 in range(0, m, batch):
+                a1 = min(m, a0 + batch)
+                K.colony_iteration(
+                    mesh.neighbor, mesh.cost, mesh.nx, mesh.spacing_km, starts, heads, targets,
+                    heur, ctg, ctg_slot, eps, te, tp, total, n_col, self.alpha, self.beta,
+                    turn, draws, visited, it * m, paths, lens, costs, cand_paths, cand_lens,
+                    cand_costs, self.rho, self.q, self.tau_min, self.tau_max, rule,
+                    self.max_min, a0, a1, a1 == m,
+                )
+                if a1 < m and deadline is not None and time.perf_counter() > deadline:
+                    timed_out = True
+                    break
+            dead += np.count_nonzero(~np.isfinite(costs[:, :a1]), axis=1)
             convergence[it] = cand_costs[:, 0]
             done = it + 1
+            if timed_out:
+                break
         results = []
         for c in range(n_col):
             ok = np.isfinite(cand_costs[c])
