@@ -9,10 +9,12 @@ threat makes the whole team replan:
 1. the mesh's edge costs are updated for the edges the threat reaches;
 2. each flying UAV finishes the piece of trajectory it is on (an arc is flown to its
    end, so the new trajectory starts tangent to the old one) and keeps to its old path up
-   to its *divert node*, the next node of its path outside every known threat;
+   to its *divert node*, the next node of its path outside every known threat and at
+   least half a mesh step ahead;
 3. the colonies plan from the divert nodes (with the heading the UAV has there) to the
-   targets, warm-started from the previous pheromone, and the decider picks a new
-   mission-clock ETA and new speeds.
+   targets, warm-started from the previous pheromone, within a deadline (the time the
+   first UAV needs to reach its divert node), and the decider picks a new mission-clock
+   ETA and new speeds.
 
 A UAV whose replanning fails keeps its old plan and the mission file says why.
 """
@@ -33,7 +35,11 @@ from .scenario import Scenario
 from .smoothing import Trajectory
 from .threats import ThreatDisc, segment_threat_cost
 
-__all__ = ["Event", "Mission", "simulate"]
+__all__ = ["Event", "Mission", "simulate", "MIN_REPLAN_S"]
+
+#: The shortest replanning deadline (s); the deadline is otherwise the time the first UAV
+#: needs to reach its divert node.
+MIN_REPLAN_S = 0.05
 
 
 @dataclass(frozen=True)
@@ -212,7 +218,8 @@ def _departure(uav: _Uav, t: float, mesh: Mesh) -> tuple[Departure, float]:
     # the plan's nodes ahead of p_sw, and the first of them outside every known threat
     node_pts = mesh.xy(leg.nodes)
     first = len(wp) - len(leg.nodes) - (0 if np.allclose(wp[-1], node_pts[-1]) else 1)
-    ahead = [i for i in range(len(leg.nodes)) if along[first + i] > pos + 1e-9]
+    # at least half a mesh step ahead, so that there is time to replan on the way
+    ahead = [i for i in range(len(leg.nodes)) if along[first + i] > pos + 0.5 * mesh.spacing_km]
     if not ahead:
         ahead = [len(leg.nodes) - 1]
     safe = [i for i in ahead if not mesh.in_threat(*node_pts[i])]
@@ -220,7 +227,9 @@ def _departure(uav: _Uav, t: float, mesh: Mesh) -> tuple[Departure, float]:
     node = int(leg.nodes[i])
     heading = mesh.direction(int(leg.nodes[i - 1]), node) if i > 0 else leg.heading0
     prefix = [tuple(p_sw)] + [tuple(q) for q in wp[j + 1 : first + i]]
-    return Departure(node, heading, tuple(prefix), t_sw), t_sw
+    # when the UAV reaches the divert node on its old route: the replanning deadline
+    reach_s = t_sw + (along[first + i] - pos) * 1000.0 / leg.speed_mps
+    return Departure(node, heading, tuple(prefix), t_sw), reach_s
 
 
 def simulate(
@@ -286,21 +295,25 @@ def simulate(
         if not flying:
             return
         deps = [_departure(x, t, mesh) for x in flying]
+        # the plan must be ready before the first UAV reaches its divert node
+        budget = max(min(r for _, r in deps) - t, MIN_REPLAN_S)
+        if scenario.planner.time_limit_s is not None:
+            budget = min(budget, scenario.planner.time_limit_s)
         tic = time.perf_counter()
         plan = plan_team(
             scenario, mesh, seed=seed + len(plans), algorithm=algorithm,
             uavs=[by_id[x.id] for x in flying], departures=[d for d, _ in deps],
-            colonies=colonies if warm_start else None,
+            colonies=colonies if warm_start else None, time_limit_s=budget,
         )
         compute = time.perf_counter() - tic
         plans.append((t, cause, plan))
-        for x, (dep, t_sw), up in zip(flying, deps, plan.uavs, strict=True):
+        for x, (dep, _), up in zip(flying, deps, plan.uavs, strict=True):
             if up.trajectory is None or up.speed_mps is None:
                 events.append(Event(t, "replan", x.id, k, None, None,
                                     f"replanning failed ({up.status}); keeps its old plan"))
                 continue
             x.legs = [leg for leg in x.legs if leg.t0_s <= t + 1e-12]
-            x.legs.append(_Leg(t_sw, up.trajectory, up.speed_mps, up.chosen.nodes,
+            x.legs.append(_Leg(dep.offset_s, up.trajectory, up.speed_mps, up.chosen.nodes,
                                up.chosen.waypoints_km, dep.heading))
         detail = f"{cause} of threat {k}: team replans, status {plan.status}"
         inside = [x.id for x in flying if mesh.in_threat(*x.position(t))]
