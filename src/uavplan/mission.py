@@ -289,7 +289,7 @@ def simulate(
     for state in uavs:
         state.track.append([0.0, *map(float, state.position(0.0)), state.legs[0].speed_mps])
 
-    def team_replan(t: float, cause: str, k: int) -> None:
+    def team_replan(t: float, cause: str, hit: list[int]) -> None:
         nonlocal eta
         flying = [x for x in uavs if x.flying]
         if not flying:
@@ -309,13 +309,14 @@ def simulate(
         plans.append((t, cause, plan))
         for x, (dep, _), up in zip(flying, deps, plan.uavs, strict=True):
             if up.trajectory is None or up.speed_mps is None:
-                events.append(Event(t, "replan", x.id, k, None, None,
+                events.append(Event(t, "replan", x.id, hit[0], None, None,
                                     f"replanning failed ({up.status}); keeps its old plan"))
                 continue
             x.legs = [leg for leg in x.legs if leg.t0_s <= t + 1e-12]
             x.legs.append(_Leg(dep.offset_s, up.trajectory, up.speed_mps, up.chosen.nodes,
                                up.chosen.waypoints_km, dep.heading))
-        detail = f"{cause} of threat {k}: team replans, status {plan.status}"
+        detail = (f"{cause} of threat{'s' if len(hit) > 1 else ''} "
+                  f"{', '.join(map(str, hit))}: team replans, status {plan.status}")
         inside = [x.id for x in flying if mesh.in_threat(*x.position(t))]
         if inside:
             detail += f"; {', '.join(inside)} inside a threat, diverted to the first safe node"
@@ -326,7 +327,7 @@ def simulate(
             detail += "; simultaneous arrival impossible, each UAV arrives as close as it can"
         if plan.eta_s is not None:
             eta = plan.eta_s
-        events.append(Event(t, "replan", None, k, plan.eta_s, compute, detail))
+        events.append(Event(t, "replan", None, hit[0], plan.eta_s, compute, detail))
 
     def inform(t: float, k: int, kind: str) -> None:
         """Share threat ``k``'s news with the team; replan if a remaining path is hit."""
@@ -335,9 +336,25 @@ def simulate(
         events.append(Event(t, kind, None, k, None, None,
                             f"threat {k} at ({d.x_km:g}, {d.y_km:g}) radius {d.radius_km:g} km "
                             f"grade {d.grade:g}"))
-        hit = [x.id for x in uavs if x.flying and _inside(_remaining(x, t), d).any()]
+        pending[k] = "popup" if kind == "detect" else "update"
+        if t >= last_replan + interval:
+            act(t)
+
+    def act(t: float) -> None:
+        """Replan now if the pending news makes any remaining path enter a threat."""
+        news = dict(pending)
+        pending.clear()
+        hit = [k for k in news
+               if any(x.flying and _inside(_remaining(x, t), world.discs[k]).any()
+                      for x in uavs)]
         if hit and replan:
-            team_replan(t, "popup" if kind == "detect" else "update", k)
+            nonlocal last_replan
+            last_replan = t
+            team_replan(t, news[hit[0]], hit)
+
+    pending: dict[int, str] = {}
+    interval = scenario.simulation.replan_interval_s
+    last_replan = -math.inf
 
     updates = sorted(scenario.threat_updates, key=lambda u: u.at_s)
     n_upd = 0
@@ -350,6 +367,10 @@ def simulate(
             best: tuple[float, str, int] | None = None
             if n_upd < len(updates) and updates[n_upd].at_s <= t_next:
                 best = (max(updates[n_upd].at_s, tau), "update", n_upd)
+            if pending and last_replan + interval <= t_next:
+                t_due = max(last_replan + interval, tau)
+                if best is None or t_due < best[0]:
+                    best = (t_due, "due", -1)
             for k in range(world.n_known, len(world.discs)):
                 if world.known_since[k] is not None:
                     continue
@@ -360,7 +381,9 @@ def simulate(
             if best is None:
                 break
             tau, kind, k = best
-            if kind == "update":
+            if kind == "due":
+                act(tau)
+            elif kind == "update":
                 upd = updates[k]
                 n_upd += 1
                 old = world.discs[upd.threat]

@@ -185,10 +185,18 @@ class Planner(_Model):
 
 
 class Simulation(_Model):
-    """Mission clock step and sensor range (SPEC §6)."""
+    """Mission clock step and sensor range (SPEC §6).
+
+    ``replan_interval_s`` is the replanning hysteresis: after a replan the team waits at
+    least this long before the next one, and news that arrives meanwhile (any number of
+    detections and updates) is handled by one replan when the interval is over.
+    ``max_time_s`` ends the mission (UAVs still flying are aborted); by default it is three
+    times the pre-planned ETA plus ten minutes.
+    """
 
     dt_s: PositiveFloat = 1.0
     sensor_range_km: float = Field(5.0, ge=0)
+    replan_interval_s: float = Field(5.0, ge=0)
     max_time_s: PositiveFloat | None = None
 
 
