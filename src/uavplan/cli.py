@@ -199,7 +199,15 @@ def _run_mission(sc: Scenario, out_dir: Path, quiet: bool):
     from .mission import simulate
     from .results import write_json
 
-    mission = simulate(sc)
+    with _progress_bar("flying the mission", quiet) as step:
+        eta = [None]
+
+        def progress(t_s, eta_s):
+            eta[0] = eta_s or eta[0]
+            if step and eta[0]:
+                step(min(t_s, eta[0]), eta[0])
+
+        mission = simulate(sc, progress=progress)
     write_json(out_dir / "mission.json", mission.to_dict())
     if not quiet:
         print_mission(mission)
@@ -240,12 +248,18 @@ def demo(
         Path, typer.Option("--out", "-o", help="Folder for the demo's files (replaced).")
     ] = Path("uavplan-demo"),
 ) -> None:
-    """Fly the paper's three-UAV mission (pre-plan, two pop-ups, replanning, arrival)."""
+    """Fly the paper's three-UAV mission (pre-plan, two pop-ups, replanning, arrival) and
+    write its mission.json and HTML report."""
+    from .report import write_report
     from .scenario import builtin_scenario
 
     sc = builtin_scenario("paper_three_uav")
     out_dir.mkdir(parents=True, exist_ok=True)
-    _run_mission(sc, out_dir, quiet=False)
+    mission = _run_mission(sc, out_dir, quiet=False)
+    report = out_dir / "report.html"
+    with _progress_bar("writing the report", False) as step:
+        write_report(json.loads(json.dumps(mission.to_dict())), report, progress=step)
+    out.print(f"wrote {report}  (open it in a browser)")
 
 
 Quiet = Annotated[bool, typer.Option("--quiet", "-q", help="Print nothing, no progress bar.")]
@@ -560,6 +574,70 @@ def sweep_report(
     if not quiet:
         out.print(markdown, markup=False, soft_wrap=True, end="")
         out.print(f"wrote {', '.join(str(p) for p in files)}")
+
+
+def print_bench(result, console: Console = out) -> None:
+    """The benchmark's table, its notes, then every target as met or NOT met."""
+    table = Table(title="uavplan bench (cost ratio: team Eq. 3 cost / exact lower bound)")
+    cols = ("suite", "planner", "runs", "plan s med", "plan s max", "cost ratio med",
+            "cost ratio worst", "shared nodes (runs)", "crossings", "ETA found", "ETA s med",
+            "turn viol.", "peak RSS MiB")
+    for col in cols:
+        table.add_column(col, justify="left" if col in ("suite", "planner") else "right")
+    for r in result.rows:
+        table.add_row(
+            r["suite"], r["planner"], str(r["runs"]), _fmt(r["plan_s_median"], ".3f"),
+            _fmt(r["plan_s_max"], ".3f"), _fmt(r["cost_ratio_median"], ".4f"),
+            _fmt(r["cost_ratio_worst"], ".4f"),
+            f"{r['shared_nodes']} ({r['runs_with_shared_nodes']})", str(r["crossings"]),
+            f"{r['eta_found']}/{r['runs']}", _fmt(r["eta_s"]), str(r["turn_violations"]),
+            _fmt(r["peak_rss_mb"], ".0f"),
+        )
+    console.print(table)
+    for note in result.notes:
+        console.print(f"note: {note}")
+    for t in result.targets:
+        console.print(f"{'met' if t.met else 'NOT met'}: {t.text}")
+
+
+@app.command("bench")
+@_guard
+def bench_command(
+    suite: Annotated[list[str] | None, typer.Option(
+        "--suite", "-s", help="paper, random, crowded, large or threads; repeat for several "
+                              "(default: all, large without its 100-UAV case).")] = None,
+    json_path: Annotated[Path | None, typer.Option(
+        "--json", help="Write the rows as a JSON list.")] = None,
+    seeds: Annotated[int | None, typer.Option(
+        "--seeds", help="Runs per suite (default: paper 10, random 30, crowded 10, large 1, "
+                        "threads 5).")] = None,
+    force: Force = False,
+    quiet: Quiet = False,
+) -> None:
+    """Benchmark the planners on the same scenarios and seeds: one row per (suite, planner)."""
+    from . import bench as bm
+    from .results import dumps, json_ready, write_atomic
+
+    for name in suite or ():
+        if name not in bm.SUITES:
+            raise UsageError(f"--suite: {name!r} is not one of {', '.join(bm.SUITES)}")
+    if seeds is not None and not 1 <= seeds <= 1000:
+        raise UsageError(f"--seeds: {seeds} is outside 1..1000")
+    if json_path is not None:
+        if json_path.exists() and (json_path.is_dir() or not force):
+            raise UsageError(f"--json: {json_path} exists; pass --force to replace it"
+                             if not json_path.is_dir() else f"--json: {json_path} is a folder")
+        if not json_path.parent.exists():
+            raise UsageError(f"--json: folder {json_path.parent} does not exist")
+    with _progress_bar("benchmarking", quiet) as step:
+        result = bm.run_bench(list(dict.fromkeys(suite)) if suite else None, seeds,
+                              progress=step)
+    if json_path is not None:
+        write_atomic(json_path, dumps(json_ready(result.rows)))
+    if not quiet:
+        print_bench(result)
+        if json_path is not None:
+            out.print(f"wrote {json_path}")
 
 
 @app.command("scenarios")

@@ -186,6 +186,12 @@ def dumps(data: dict) -> str:
                         text) + "\n"
 
 
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
 def write_atomic(path: str | Path, content: str | bytes) -> None:
     """Write a file atomically (temp file, fsync, rename); the old file stays until then."""
     path = Path(path)
@@ -195,6 +201,8 @@ def write_atomic(path: str | Path, content: str | bytes) -> None:
         with os.fdopen(fd, mode) as fh:
             fh.write(content)
             fh.flush()
+            # mkstemp makes owner-only files; give the new file the usual permissions
+            os.fchmod(fh.fileno(), 0o666 & ~_umask())
             os.fsync(fh.fileno())
         os.replace(tmp, path)
     except BaseException:

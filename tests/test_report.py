@@ -1,0 +1,346 @@
+"""Reading result/mission files, and the self-contained HTML report (opened in chromium)."""
+
+from __future__ import annotations
+
+import base64
+import copy
+import functools
+import hashlib
+import html
+import json
+import re
+import shutil
+import subprocess
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from uavplan.cli import app
+from uavplan.mesh import Mesh
+from uavplan.planning import Departure, plan_team
+from uavplan.report import (
+    check_output,
+    final_plans,
+    load_output,
+    report_html,
+    threats_at,
+    uav_rows,
+    write_report,
+)
+from uavplan.results import write_json
+from uavplan.scenario import ScenarioError, parse_scenario
+
+runner = CliRunner()
+
+SMALL = {
+    "name": "small",
+    "region": {"width_km": 20, "height_km": 20, "spacing_km": 1.0},
+    "threats": [{"center_km": [10, 8], "radius_km": 3, "grade": 1.5}],
+    "popup_threats": [{"center_km": [6, 13], "radius_km": 2.5, "grade": 2, "appears_at_s": 0}],
+    "threat_updates": [{"threat": 0, "at_s": 20, "radius_km": 4}],
+    "uavs": [
+        {"id": "UAV-1", "start_km": [3, 2], "target_km": [5, 19], "speed_mps": [200, 300]},
+        {"id": "UAV-2", "start_km": [15, 2], "target_km": [14, 18], "speed_mps": [200, 300]},
+    ],
+    "planner": {"ants": 8, "iterations": 6, "seed": 3},
+    "simulation": {"dt_s": 1.0, "sensor_range_km": 3},
+}
+
+
+def small_scenario():
+    return parse_scenario(copy.deepcopy(SMALL), "small")
+
+
+def hand_mission(scenario, t_replan_s: float = 10.0) -> dict:
+    """A valid mission.json made by hand: a pre-plan, one replan from each UAV's 5th node
+    at ``t_replan_s`` (cause: the first pop-up), tracks flown every second, and events."""
+    mesh = Mesh.from_scenario(scenario)
+    pre = plan_team(scenario, mesh)
+    deps = []
+    for u in pre.uavs:
+        nodes = u.chosen.nodes
+        deps.append(Departure(node=int(nodes[4]),
+                              heading=mesh.direction(int(nodes[3]), int(nodes[4])),
+                              offset_s=t_replan_s))
+    re_plan = plan_team(scenario, mesh, departures=deps, seed=scenario.planner.seed + 1)
+    popup = len(scenario.threats)
+    plans = []
+    for k, (t, cause, p) in enumerate([(0.0, "preplan", pre), (t_replan_s, "popup", re_plan)]):
+        d = p.to_dict(include_scenario=False)
+        d.update({"t_s": t, "cause": cause, "replan": k})
+        plans.append(d)
+    uavs = []
+    for a, b in zip(pre.uavs, re_plan.uavs, strict=True):
+        t = np.append(np.arange(0.0, re_plan.eta_s, 1.0), re_plan.eta_s)
+        first = t < t_replan_s
+        xy = np.where(first[:, None],
+                      a.trajectory.at(a.speed_mps * t / 1000.0),
+                      b.trajectory.at(b.speed_mps * (t - t_replan_s) / 1000.0))
+        speed = np.where(first, a.speed_mps, b.speed_mps)
+        uavs.append({"id": a.id, "status": "arrived",
+                     "track": np.column_stack([t, xy, speed]).tolist(),
+                     "arrival_s": re_plan.eta_s, "threat_flown": 0.0,
+                     "min_turn_radius_km": b.trajectory.min_radius_km})
+    threats = []
+    for k, th in enumerate(scenario.all_threats()):
+        threats.append({"index": k, "center_km": list(th.center_km), "radius_km": th.radius_km,
+                        "grade": th.grade, "popup": k >= popup,
+                        "appears_at_s": 0.0 if k >= popup else None,
+                        "detected_s": t_replan_s if k == popup else None, "history": []})
+    events = [
+        {"t_s": t_replan_s, "kind": "detect", "uav": None, "threat": popup, "eta_s": None,
+         "compute_s": None, "detail": f"threat {popup}"},
+        {"t_s": t_replan_s, "kind": "replan", "uav": None, "threat": popup,
+         "eta_s": re_plan.eta_s, "compute_s": 0.1, "detail": "popup: team replans"},
+    ] + [{"t_s": re_plan.eta_s, "kind": "arrive", "uav": u.id, "threat": None,
+          "eta_s": re_plan.eta_s, "compute_s": None, "detail": "at its target"}
+         for u in re_plan.uavs]
+    return {"format": "uavplan-mission/1", "scenario": scenario.name,
+            "seed": scenario.planner.seed, "status": "ok", "plans": plans, "events": events,
+            "uavs": uavs, "threats": threats, "arrival_spread_s": 0.0,
+            "min_separation_km": 1.0, "timing": {"simulate_s": 0.0, "replan_s": [0.1]},
+            "scenario_data": scenario.model_dump(mode="json")}
+
+
+# Inputs shared with test_plotting and test_export: made once per test run; tests that
+# change one deep-copy it first.
+
+
+@functools.cache
+def real_result() -> dict:
+    """A real result.json of the small scenario."""
+    return json.loads(json.dumps(plan_team(small_scenario()).to_dict()))
+
+
+@functools.cache
+def real_mission() -> dict:
+    """A real mission.json of the small scenario (one update, one pop-up, one replan)."""
+    from uavplan.mission import simulate
+
+    return json.loads(json.dumps(simulate(small_scenario()).to_dict()))
+
+
+@functools.cache
+def hand_made_mission() -> dict:
+    return hand_mission(small_scenario())
+
+
+def write_inputs(folder):
+    """result.json and mission.json in ``folder``."""
+    write_json(folder / "result.json", real_result())
+    write_json(folder / "mission.json", real_mission())
+    return folder
+
+
+@pytest.fixture
+def result_data():
+    return real_result()
+
+
+@pytest.fixture
+def mission_data():
+    return real_mission()
+
+
+@pytest.fixture
+def hand_mission_data():
+    return hand_made_mission()
+
+
+@pytest.fixture(scope="module")
+def files(tmp_path_factory):
+    return write_inputs(tmp_path_factory.mktemp("inputs"))
+
+
+# -- reading ---------------------------------------------------------------------------
+
+
+def test_results_and_missions_real_and_hand_made_pass_the_check(
+    result_data, mission_data, hand_mission_data
+):
+    for data in (result_data, mission_data, hand_mission_data):
+        assert check_output(data) is data
+
+
+def _broken(result_data, mission_data):
+    def edit(data, fn):
+        d = copy.deepcopy(data)
+        fn(d)
+        return d
+
+    return [
+        ([1, 2], "not a JSON object"),
+        ({"scenario": "x"}, "format is missing"),
+        (edit(result_data, lambda d: d.update(format="geojson")), "format is 'geojson'"),
+        (edit(result_data, lambda d: d.pop("uavs")), "missing key 'uavs'"),
+        (edit(result_data, lambda d: d["uavs"][1].pop("smoothed_km")),
+         "uavs[1]: missing key 'smoothed_km'"),
+        (edit(result_data, lambda d: d["uavs"][0].update(waypoints_km=[[1, 2, 3]])),
+         "uavs[0].waypoints_km: not a list of [x_km, y_km] rows"),
+        (edit(result_data, lambda d: d.pop("scenario_data")), "missing key 'scenario_data'"),
+        (edit(result_data, lambda d: d["scenario_data"]["region"].update(width_km=-1)),
+         "scenario_data: region.width_km"),
+        (edit(mission_data, lambda d: d.update(plans=[])), "plans: expected at least"),
+        (edit(mission_data, lambda d: d["uavs"][0].update(track=[[0, 1, 2]])),
+         "uavs[0].track: not a list of [t_s, x_km, y_km, speed_mps] rows"),
+        (edit(mission_data, lambda d: d["events"][0].pop("kind")),
+         "events[0]: missing key 'kind'"),
+        (edit(mission_data, lambda d: d["plans"][1]["uavs"][0].pop("id")),
+         "plans[1].uavs[0]: missing key 'id'"),
+    ]
+
+
+def test_files_that_are_not_uavplan_outputs_get_one_line_naming_the_field(
+    result_data, mission_data
+):
+    for data, words in _broken(result_data, mission_data):
+        with pytest.raises(ScenarioError) as err:
+            check_output(data, "in.json")
+        msg = str(err.value)
+        assert msg.startswith("in.json") and words in msg and "\n" not in msg, msg
+
+
+def test_load_output_reads_files_and_rejects_scenarios_and_garbage(tmp_path, files):
+    assert load_output(files / "mission.json")["format"] == "uavplan-mission/1"
+    (tmp_path / "sc.yaml").write_text(json.dumps(SMALL))
+    (tmp_path / "bad.json").write_text("{not json")
+    for name in ("sc.yaml", "bad.json", "missing.json"):
+        with pytest.raises(ScenarioError, match=name):
+            load_output(tmp_path / name)
+
+
+def test_final_plan_of_each_uav_is_its_last_replan(hand_mission_data, result_data):
+    finals = final_plans(hand_mission_data)
+    assert list(finals) == ["UAV-1", "UAV-2"]
+    for plan, u in finals.values():
+        assert plan["replan"] == 1 and u["departure_s"] == 10.0
+    assert all(plan is result_data for plan, _ in final_plans(result_data).values())
+
+
+def test_threats_follow_updates_and_detections(mission_data):
+    before, after = threats_at(mission_data, 19.0), threats_at(mission_data)
+    assert before[0]["radius_km"] == 3.0 and after[0]["radius_km"] == 4.0
+    assert [t["popup"] for t in after] == [False, True]
+    assert after[1]["detected_s"] is not None
+
+
+def test_uav_rows_report_the_flown_numbers_of_a_mission(mission_data, result_data):
+    rows = uav_rows(mission_data)
+    for row, u in zip(rows, mission_data["uavs"], strict=True):
+        xy = np.asarray(u["track"])[:, 1:3]
+        assert row["length_km"] == pytest.approx(np.hypot(*np.diff(xy, axis=0).T).sum())
+        assert row["arrival_s"] == u["arrival_s"] and row["threat"] == u["threat_flown"]
+        assert row["eta_s"] == mission_data["plans"][-1]["eta_s"]
+    for row, u in zip(uav_rows(result_data), result_data["uavs"], strict=True):
+        assert row["length_km"] == u["flown_length_km"] and row["speed_mps"] == u["speed_mps"]
+
+
+# -- the report ------------------------------------------------------------------------
+
+_SRC = re.compile(r'\b(?:src|href)\s*=\s*"([^"]*)"')
+
+
+def test_mission_report_embeds_everything_and_holds_the_numbers(tmp_path, mission_data):
+    path = tmp_path / "report.html"
+    write_report(mission_data, path, frames=6)
+    text = path.read_text()
+    srcs = _SRC.findall(text)
+    assert srcs and all(s.startswith("data:image/") for s in srcs)
+    assert sum(s.startswith("data:image/png;base64,") for s in srcs) == 7
+    assert sum(s.startswith("data:image/gif;base64,") for s in srcs) == 1
+    assert "<script" not in text and "http://" not in text and "https://" not in text
+    assert "default-src 'none'" in text
+    for word in ("Scenario", "Per-UAV numbers", "Event timeline", "Mission replay",
+                 "threat flown", "min turn radius km", "UAV-1", "UAV-2"):
+        assert word in text
+    timeline = text.split("Event timeline")[1]
+    assert timeline.count("<tr>") == len(mission_data["events"]) + 1
+    gif = next(s for s in srcs if s.startswith("data:image/gif"))
+    assert base64.b64decode(gif.split(",", 1)[1])[:6] == b"GIF89a"
+
+
+def test_result_report_has_no_mission_parts(result_data):
+    text = report_html(result_data, {"battlefield": b"\x89PNG"})
+    assert "Per-UAV numbers" in text and "Event timeline" not in text
+    assert "Mission replay" not in text and "threat cost" in text
+
+
+def test_report_command_writes_once_and_refuses_to_overwrite(tmp_path, files):
+    out = tmp_path / "r.html"
+    ok = runner.invoke(app, ["report", str(files / "mission.json"), "--out", str(out),
+                             "--frames", "4"])
+    assert ok.exit_code == 0, ok.output
+    first = out.read_bytes()
+    again = runner.invoke(app, ["report", str(files / "result.json"), "--out", str(out)])
+    assert again.exit_code == 2 and "exists" in again.output and out.read_bytes() == first
+    forced = runner.invoke(app, ["report", str(files / "result.json"), "--out", str(out),
+                                 "--force", "--quiet"])
+    assert forced.exit_code == 0 and forced.output == ""
+    assert "Event timeline" not in out.read_text()
+
+
+def test_report_command_rejects_bad_input_without_writing(tmp_path, files):
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps({"format": "uavplan-result/1"}))
+    out = tmp_path / "r.html"
+    for args in (["report", str(bad)], ["report", str(tmp_path / "none.json")],
+                 ["report", str(files / "mission.json"), "--frames", "0"]):
+        res = runner.invoke(app, [*args, "--out", str(out)])
+        assert res.exit_code == 2, res.output
+        assert "error:" in res.output and "Traceback" not in res.output
+        assert len(res.output.strip().splitlines()) == 1
+        assert not out.exists() and not list(tmp_path.glob(".r.html*"))
+
+
+# -- in a real browser -----------------------------------------------------------------
+
+_PROBE = (
+    "window.__errs=[];"
+    "window.addEventListener('error',e=>window.__errs.push(String(e.message||e.type)),true);"
+    "window.addEventListener('load',()=>{const im=[...document.images];"
+    "document.body.setAttribute('data-probe',JSON.stringify({images:im.length,"
+    "broken:im.filter(i=>!i.complete||i.naturalWidth===0).length,errors:window.__errs}));});"
+)
+
+
+def _chromium(tmp_path, url: str, *args: str) -> subprocess.CompletedProcess:
+    exe = shutil.which("chromium")
+    profile = tmp_path / f"profile{len(list(tmp_path.glob('profile*')))}"
+    cmd = [exe, "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic",
+           "--no-first-run", "--disable-background-networking", "--disable-component-update",
+           "--disable-sync", f"--user-data-dir={profile}", "--enable-logging=stderr", "--v=0",
+           *args, url]
+    return subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+
+
+@pytest.mark.skipif(shutil.which("chromium") is None,
+                    reason="chromium is not installed (.ci/run installs Debian's package)")
+def test_report_opens_in_headless_chromium_without_errors(tmp_path, mission_data):
+    from PIL import Image
+
+    page = tmp_path / "report.html"
+    write_report(mission_data, page, frames=6)
+    shot = tmp_path / "shot.png"
+    run = _chromium(tmp_path, page.as_uri(), f"--screenshot={shot}", "--window-size=1280,2000")
+    console = [line for line in run.stderr.splitlines() if ":CONSOLE" in line]
+    assert console == [], console  # no script errors, no blocked (external) loads
+    pixels = np.asarray(Image.open(shot).convert("RGB"), dtype=float)
+    assert pixels.shape[:2] == (2000, 1280)
+    background = np.median(pixels.reshape(-1, 3), axis=0)
+    differs = np.abs(pixels - background).sum(axis=2) > 30
+    assert differs.mean() > 0.1 and pixels.std() > 20  # header, tables and figures drawn
+
+    # every image decodes: a probe script, allowed by its hash and nothing else
+    text = page.read_text()
+    digest = base64.b64encode(hashlib.sha256(_PROBE.encode()).digest()).decode()
+    text = text.replace("default-src 'none';", f"default-src 'none'; script-src "
+                                               f"'sha256-{digest}';", 1)
+    csp_end = text.index(">", text.index("Content-Security-Policy")) + 1
+    probed = tmp_path / "probed.html"
+    probed.write_text(text[:csp_end] + f"<script>{_PROBE}</script>" + text[csp_end:])
+    run = _chromium(tmp_path, probed.as_uri(), "--virtual-time-budget=5000", "--dump-dom")
+    found = re.search(r'data-probe="([^"]*)"', run.stdout)
+    assert found, run.stdout[:500]
+    probe = json.loads(html.unescape(found.group(1)))
+    assert probe == {"images": 8, "broken": 0, "errors": []}
