@@ -37,7 +37,8 @@ class Mesh:
     ``neighbor[n, d]`` is the node one step in direction ``d`` from ``n`` (-1 outside the
     region); ``cost[n, d]`` is the planning cost of that edge (``inf`` where there is
     none): Eq. 3's ``J`` from its parts ``threat_cost`` and ``step_km``, plus
-    ``keep_out_per_km * step_km`` when the edge samples a point inside a threat. The
+    ``keep_out_per_km * step_km`` where ``keep_out`` is set: the edge samples a point
+    inside a threat or within ``keep_out_margin_km`` of one. The
     arrays are updated in place when a threat is added or changed, so planners holding
     them see the change.
     """
@@ -50,6 +51,7 @@ class Mesh:
         threats: Sequence[ThreatDisc] = (),
         threat_weight: float = 0.75,
         keep_out_per_km: float = 0.0,
+        keep_out_margin_km: float = 0.0,
     ) -> None:
         h = float(spacing_km)
         self.spacing_km = h
@@ -58,6 +60,7 @@ class Mesh:
         self.n_nodes = self.nx * self.ny
         self.threat_weight = float(threat_weight)
         self.keep_out_per_km = float(keep_out_per_km)
+        self.keep_out_margin_km = float(keep_out_margin_km)
         self.threats: list[ThreatDisc] = list(threats)
 
         n = np.arange(self.n_nodes)
@@ -70,16 +73,26 @@ class Mesh:
         self._valid = inside
 
         self._threat_sum = np.zeros((self.n_nodes, 8))
+        self._near = np.zeros((self.n_nodes, 8), dtype=np.int32)
         self.threat_cost = np.empty((self.n_nodes, 8))
         self.cost = np.empty((self.n_nodes, 8))
+        self.keep_out = np.zeros((self.n_nodes, 8), dtype=bool)
         for t in self.threats:
             self._accumulate(t, self._reach(t))
         self._refresh(n)
 
     @classmethod
     def from_scenario(cls, scenario, include_popups: bool = False) -> Mesh:
-        """The mesh of a scenario with its known threats (and, if asked, its pop-ups)."""
+        """The mesh of a scenario with its known threats (and, if asked, its pop-ups).
+
+        The keep-out margin is how far the smoother's arcs can cut a corner: a fillet of
+        radius ``r`` at a turn of ``max_turn_deg`` comes ``r (1 / cos(turn / 2) - 1)``
+        closer to a threat inside the turn than the corner node.
+        """
         threats = scenario.all_threats() if include_popups else scenario.threats
+        r = max(u.min_turn_radius_km for u in scenario.uavs)
+        half = np.radians(scenario.planner.max_turn_deg) / 2.0
+        margin = r * (1.0 / np.cos(min(half, np.radians(80.0))) - 1.0)
         return cls(
             scenario.region.width_km,
             scenario.region.height_km,
@@ -87,6 +100,7 @@ class Mesh:
             [ThreatDisc(*t.center_km, t.radius_km, t.grade) for t in threats],
             scenario.cost.threat_weight,
             scenario.cost.keep_out_per_km,
+            margin,
         )
 
     # -- geometry ---------------------------------------------------------------------------
@@ -116,7 +130,7 @@ class Mesh:
     def _reach(self, t: ThreatDisc) -> np.ndarray:
         """Nodes with an outgoing edge that can sample inside threat ``t``."""
         h = self.spacing_km
-        pad = t.radius_km + h * np.sqrt(2.0)
+        pad = t.radius_km + self.keep_out_margin_km + h * np.sqrt(2.0)
         i0 = max(int(np.floor((t.x_km - pad) / h)), 0)
         i1 = min(int(np.ceil((t.x_km + pad) / h)), self.nx - 1)
         j0 = max(int(np.floor((t.y_km - pad) / h)), 0)
@@ -136,13 +150,16 @@ class Mesh:
         xs = px + SAMPLE_T * (DIRS[:, 0] * h)[:, None]
         ys = py + SAMPLE_T * (DIRS[:, 1] * h)[:, None]
         self._threat_sum[nodes] += t.grade * threat_density(xs, ys, t).sum(axis=2)
+        near = np.hypot(xs - t.x_km, ys - t.y_km) < t.radius_km + self.keep_out_margin_km
+        self._near[nodes] += near.any(axis=2)
 
     def _refresh(self, nodes: np.ndarray) -> None:
         f = self.threat_weight
         tc = self.step_km * self._threat_sum[nodes]
         self.threat_cost[nodes] = np.where(self._valid[nodes], tc, np.inf)
-        inside = self._threat_sum[nodes] > 0.0
-        total = f * tc + (1.0 - f) * self.step_km + self.keep_out_per_km * self.step_km * inside
+        self.keep_out[nodes] = self._near[nodes] > 0
+        total = f * tc + (1.0 - f) * self.step_km
+        total = total + self.keep_out_per_km * self.step_km * self.keep_out[nodes]
         self.cost[nodes] = np.where(self._valid[nodes], total, np.inf)
 
     def set_threat(self, index: int | None, threat: ThreatDisc) -> np.ndarray:
@@ -158,6 +175,7 @@ class Mesh:
             nodes = np.union1d(self._reach(self.threats[index]), self._reach(threat))
             self.threats[index] = threat
         self._threat_sum[nodes] = 0.0
+        self._near[nodes] = 0
         mask = np.zeros(self.n_nodes, dtype=bool)
         mask[nodes] = True
         for t in self.threats:
@@ -174,12 +192,3 @@ class Mesh:
         for t in self.threats:
             out |= np.hypot(x - t.x_km, y - t.y_km) < t.radius_km
         return out
-
-    def copy(self) -> Mesh:
-        """An independent copy (the mission changes its mesh as threats appear)."""
-        new = object.__new__(Mesh)
-        new.__dict__.update(self.__dict__)
-        new.threats = list(self.threats)
-        for name in ("_threat_sum", "threat_cost", "cost"):
-            setattr(new, name, getattr(self, name).copy())
-        return new

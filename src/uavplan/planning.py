@@ -20,7 +20,7 @@ from .mesh import Mesh, turn_steps
 from .results import Candidate, TeamPlan, UavPlan
 from .scenario import Scenario, Uav
 from .smoothing import smooth_path
-from .threats import segment_threat_cost
+from .threats import segment_near, segment_threat_cost
 
 __all__ = ["Departure", "plan_team", "make_candidate", "min_separation_km"]
 
@@ -56,7 +56,7 @@ def make_candidate(
     edge_threat = mesh.threat_cost[nodes[:-1], dirs]
     threat = float(edge_threat.sum())
     length = float(mesh.step_km[dirs].sum())
-    inside = float(mesh.step_km[dirs][edge_threat > 0].sum())
+    inside = float(mesh.step_km[dirs][mesh.keep_out[nodes[:-1], dirs]].sum())
     head = [np.asarray(q, dtype=float) for q in prefix_km]
     if head and np.all(np.abs(head[-1] - node_pts[0]) <= 1e-9):
         head.pop()
@@ -71,7 +71,7 @@ def make_candidate(
         leg_len = np.hypot(*(q - p).T)
         threat += float(leg_threat.sum())
         length += float(leg_len.sum())
-        inside += float(leg_len[leg_threat > 0].sum())
+        inside += float(leg_len[segment_near(p, q, mesh.threats, mesh.keep_out_margin_km)].sum())
     pts = np.array(pts)
     f = mesh.threat_weight
     return Candidate(
@@ -80,7 +80,7 @@ def make_candidate(
         length_km=length,
         cost=f * threat + (1 - f) * length,
         threat=threat,
-        trajectory=smooth_path(pts, min_radius_km, threats=mesh.threats),
+        trajectory=smooth_path(pts, min_radius_km),
         inside_km=inside,
     )
 
@@ -269,8 +269,7 @@ def plan_team(
             traj = chosen.trajectory
             if decision.hold[i] is not None:
                 loops, radius = decision.hold[i]
-                traj = smooth_path(chosen.waypoints_km, u.min_turn_radius_km, loops, radius,
-                                   mesh.threats)
+                traj = smooth_path(chosen.waypoints_km, u.min_turn_radius_km, loops, radius)
         plans.append(
             UavPlan(
                 id=u.id,

@@ -84,35 +84,6 @@ def _from_pieces(pieces: np.ndarray) -> Trajectory:
     return Trajectory(pieces, cum)
 
 
-def _clear_of(vertex, u, theta, tangent, half_tan, threats, samples: int = 17) -> np.ndarray:
-    """Per corner, the factor (<= 1) that keeps its arc out of the threats its vertex is
-    out of. Shrinking a fillet is a homothety about the vertex, so each arc point ``P``
-    becomes ``v + q (P - v)``; ``q`` is the first root of ``|v + q (P - v) - C| = R``."""
-    radius = tangent / half_tan
-    side = np.where(theta > 0, 1.0, -1.0)
-    a = vertex - u[:-1] * tangent[:, None]
-    normal = np.stack([-u[:-1, 1], u[:-1, 0]], axis=1)
-    c = a + (side * radius)[:, None] * normal
-    ang0 = np.arctan2(a[:, 1] - c[:, 1], a[:, 0] - c[:, 0])
-    s = np.linspace(0.0, 1.0, samples)
-    ang = ang0[:, None] + theta[:, None] * s
-    px = c[:, 0, None] + radius[:, None] * np.cos(ang)
-    py = c[:, 1, None] + radius[:, None] * np.sin(ang)
-    ex, ey = px - vertex[:, 0, None], py - vertex[:, 1, None]  # (corners, samples)
-    q = np.ones(len(vertex))
-    for t in threats:
-        dx, dy = vertex[:, 0] - t.x_km, vertex[:, 1] - t.y_km
-        c0 = dx**2 + dy**2 - t.radius_km**2  # > 0: the vertex is outside
-        bb = 2.0 * (dx[:, None] * ex + dy[:, None] * ey)
-        aa = ex**2 + ey**2
-        disc = bb**2 - 4.0 * aa * c0[:, None]
-        with np.errstate(invalid="ignore", divide="ignore"):
-            root = (-bb - np.sqrt(disc)) / (2.0 * aa)
-        hit = (c0[:, None] > 0) & (disc > 0) & (root > 0) & (root < 1)
-        q = np.minimum(q, np.where(hit, root * (1 - 1e-9), 1.0).min(axis=1))
-    return q
-
-
 def merge_collinear(points) -> np.ndarray:
     """Drop repeated points and the interior points of straight runs."""
     pts = np.asarray(points, dtype=float).reshape(-1, 2)
@@ -133,17 +104,15 @@ def smooth_path(
     min_radius_km: float,
     hold_loops: int = 0,
     hold_radius_km: float = 0.0,
-    threats=(),
 ) -> Trajectory:
     """Fillet every corner of a polyline with an arc tangent to both segments (SPEC §5).
 
     Each corner gets radius ``min_radius_km`` where its two segments have room for the
     tangent points; where they do not, the segments are shared between neighbouring
-    corners in proportion to what each needs, and the radius shrinks to fit. An arc
-    would also cut into a threat (one of ``threats``, objects with ``x_km``, ``y_km``,
-    ``radius_km``) that its corner stays out of: there too the radius shrinks, just
-    enough. Optionally ``hold_loops`` full circles of ``hold_radius_km`` are flown
-    first, tangent to the first segment, counter-clockwise.
+    corners in proportion to what each needs, and the radius shrinks to fit. Optionally
+    ``hold_loops`` full circles of ``hold_radius_km`` are flown first, tangent to the
+    first segment, counter-clockwise. (The planners keep a margin from threats for the
+    corners the arcs cut: see :meth:`uavplan.mesh.Mesh.from_scenario`.)
     """
     pts = merge_collinear(points)
     if len(pts) < 2:
@@ -164,8 +133,6 @@ def smooth_path(
     demand[1:] += want
     scale = np.minimum(1.0, seg_len / np.maximum(demand, 1e-300))
     tangent = want * np.minimum(scale[:-1], scale[1:])
-    if len(threats) and len(theta):
-        tangent = tangent * _clear_of(pts[1:-1], u, theta, tangent, half_tan, threats)
     radius = tangent / half_tan
 
     pieces = []

@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["ThreatDisc", "SAMPLE_T", "threat_density", "segment_threat_cost"]
+__all__ = ["ThreatDisc", "SAMPLE_T", "threat_density", "segment_threat_cost", "segment_near"]
 
 #: Eq. 2 samples each segment at these fractions of its length.
 SAMPLE_T = np.array([0.1, 0.3, 0.5, 0.7, 0.9])
@@ -29,6 +29,23 @@ def threat_density(x: np.ndarray, y: np.ndarray, threat: ThreatDisc) -> np.ndarr
     return np.where(d < 1.0, g, 0.0)
 
 
+def _samples(p: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    p = np.asarray(p, dtype=float).reshape(-1, 2)
+    q = np.asarray(q, dtype=float).reshape(-1, 2)
+    xs = p[:, :1] + SAMPLE_T * (q[:, :1] - p[:, :1])
+    ys = p[:, 1:] + SAMPLE_T * (q[:, 1:] - p[:, 1:])
+    return np.hypot(*(q - p).T), xs, ys
+
+
+def segment_near(p, q, threats, margin_km: float = 0.0) -> np.ndarray:
+    """Whether each segment samples a point inside a threat or within ``margin_km`` of one."""
+    _, xs, ys = _samples(p, q)
+    out = np.zeros(len(xs), dtype=bool)
+    for t in threats:
+        out |= (np.hypot(xs - t.x_km, ys - t.y_km) < t.radius_km + margin_km).any(axis=1)
+    return out
+
+
 def segment_threat_cost(
     p: np.ndarray, q: np.ndarray, threats: list[ThreatDisc] | tuple[ThreatDisc, ...]
 ) -> np.ndarray:
@@ -37,12 +54,8 @@ def segment_threat_cost(
     ``J_threat = L * sum_k w_k * sum_t g_k(p + t (q - p))``; threats are summed in order,
     so the same segment gets the same bits however it was reached.
     """
-    p = np.asarray(p, dtype=float).reshape(-1, 2)
-    q = np.asarray(q, dtype=float).reshape(-1, 2)
-    length = np.hypot(*(q - p).T)
-    xs = p[:, :1] + SAMPLE_T * (q[:, :1] - p[:, :1])
-    ys = p[:, 1:] + SAMPLE_T * (q[:, 1:] - p[:, 1:])
-    total = np.zeros(len(p))
+    length, xs, ys = _samples(p, q)
+    total = np.zeros(len(length))
     for t in threats:
         total += t.grade * threat_density(xs, ys, t).sum(axis=1)
     return length * total

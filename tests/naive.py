@@ -1,0 +1,351 @@
+"""Slow, obvious twins of the numba kernels in ``uavplan.aco._kernels``, and a brute force.
+
+Each twin follows the kernel's description, not its code: plain Python loops, sets for
+visited nodes, lists for candidates, value iteration instead of a heap. Where the kernel
+works in float32 (pheromone) or with a fixed order of float operations (the roulette
+wheel), the twin does the same arithmetic, so the two must agree bit for bit.
+"""
+
+from __future__ import annotations
+
+import heapq
+import math
+
+import numpy as np
+
+#: Move directions, counter-clockwise from east in 45-degree steps (SPEC §1).
+STEPS = [(1, 0), (1, 1), (0, 1), (-1, 1), (-1, 0), (-1, -1), (0, -1), (1, -1)]
+
+HEUR_PAPER, HEUR_COST_TO_GO = 0, 1
+RULE_BELOW_MEAN, RULE_ITERATION_BEST, RULE_GLOBAL_BEST, RULE_ALL = 0, 1, 2, 3
+
+
+def edge_cost(p, q, threats, threat_weight):
+    """Eqs. 2-3 for the straight segment ``p -> q`` (km), written out from SPEC §2.
+
+    ``threats`` are ``((x, y), radius, grade)``. Returns ``(J, J_threat, samples inside)``.
+    """
+    length = math.dist(p, q)
+    threat = 0.0
+    inside = 0
+    for (cx, cy), radius, grade in threats:
+        for t in (0.1, 0.3, 0.5, 0.7, 0.9):
+            x, y = p[0] + t * (q[0] - p[0]), p[1] + t * (q[1] - p[1])
+            d = math.dist((x, y), (cx, cy)) / radius
+            if d < 1:
+                threat += grade / max(d, 1e-3) ** 4
+                inside += 1
+    threat *= length
+    return threat_weight * threat + (1 - threat_weight) * length, threat, inside
+
+
+def turn_ok(d_from: int, d_to: int, turn: int) -> bool:
+    """Heading change of at most ``turn`` 45-degree steps; ``d_from < 0`` is free."""
+    if d_from < 0:
+        return True
+    change = abs(d_to - d_from) % 8
+    return min(change, 8 - change) <= turn
+
+
+def step_dir(a: int, b: int, nx: int) -> int:
+    """Direction index of the step between neighbouring nodes ``a -> b``."""
+    return STEPS.index((b % nx - a % nx, b // nx - a // nx))
+
+
+def _power(x: float, a: float) -> float:
+    # the kernel multiplies out the small integer exponents; same roundings here
+    if a == 0.0:
+        return 1.0
+    if a in (1.0, 2.0, 3.0):
+        out = x
+        for _ in range(int(a) - 1):
+            out = out * x
+        return out
+    return x**a
+
+
+def walk_colonies(neighbor, cost, nx, spacing, starts, heads, targets, heuristic, ctg,
+                  ctg_slot, eps, tau_e, tau_p, n_uav, alpha, beta, turn, draws):
+    """Every colony's ants, one at a time (Eq. 11), colony ``c`` seeing
+    ``tau_e[c] * (N - 1) / sum_{j != c} tau_p[j]`` (Eq. 10) when ``N > 1``.
+
+    Returns ``walks[c][a] = (nodes, cost)`` with ``cost = inf`` for a dead ant.
+    """
+    n_col, n_ant, max_steps = draws.shape
+    walks = []
+    for c in range(n_col):
+        target = int(targets[c])
+        tx, ty = (target % nx) * spacing, (target // nx) * spacing
+        colony = []
+        for a in range(n_ant):
+            s, heading = int(starts[c]), int(heads[c])
+            nodes, seen, total_cost, alive = [s], {s}, 0.0, True
+            while s != target:
+                k = len(nodes) - 1
+                if k == max_steps:
+                    alive = False
+                    break
+                moves = []  # (direction, value of the move for the cost-to-go heuristic)
+                for d in range(8):
+                    u = int(neighbor[s, d])
+                    if u < 0 or u in seen or not turn_ok(heading, d, turn):
+                        continue
+                    value = float(cost[s, d]) + float(ctg[ctg_slot[c], u, d]) \
+                        if heuristic == HEUR_COST_TO_GO else 0.0
+                    if heuristic == HEUR_COST_TO_GO and value == math.inf:
+                        continue
+                    moves.append((d, value))
+                if not moves:
+                    alive = False
+                    break
+                best_value = min(v for _, v in moves)
+                wheel, acc = [], 0.0
+                for d, value in moves:
+                    u = int(neighbor[s, d])
+                    if heuristic == HEUR_COST_TO_GO:
+                        eta = 1.0 / (value - best_value + eps)
+                    else:
+                        dist = float(np.hypot((u % nx) * spacing - tx, (u // nx) * spacing - ty))
+                        eta = 1.0 / (max(float(cost[s, d]), 1e-12) * max(dist, 0.5 * spacing))
+                    tau = float(tau_e[c, s, d])
+                    if n_uav > 1:  # Eq. 10
+                        others = 0.0
+                        for j in range(n_col):
+                            if j != c:
+                                others += float(tau_p[j, u])
+                        tau = tau * (n_uav - 1) / max(others, 1e-30)
+                    acc += _power(tau, alpha) * _power(eta, beta)
+                    wheel.append(acc)
+                r = float(draws[c, a, k]) * acc
+                pick = next((i for i, w in enumerate(wheel) if w > r), len(moves) - 1)
+                d = moves[pick][0]
+                total_cost += float(cost[s, d])
+                s, heading = int(neighbor[s, d]), d
+                nodes.append(s)
+                seen.add(s)
+            colony.append((nodes, total_cost if alive else math.inf))
+        walks.append(colony)
+    return walks
+
+
+def _deposit(te, tp, nodes, amount, nx):
+    amount = np.float32(amount)
+    for k, u in enumerate(nodes):
+        tp[u] = np.float32(tp[u] + amount)
+        if k + 1 < len(nodes):
+            d = step_dir(u, nodes[k + 1], nx)
+            te[u, d] = np.float32(te[u, d] + amount)
+
+
+def update_pheromone(tau_e, tau_p, walks, best_paths, nx, rho, q, tau_min, tau_max, rule,
+                     clamp):
+    """Evaporation, deposit of ``Q / J`` (Eqs. 12-17) and the Max-Min clamp (Eq. 18).
+
+    ``walks[c]`` are this iteration's ``(nodes, cost)`` per ant and ``best_paths[c]`` the
+    colony's best ``(nodes, cost)`` so far (or ``None``). Returns new float32 arrays.
+    """
+    te = np.array(tau_e, dtype=np.float32)
+    tp = np.array(tau_p, dtype=np.float32)
+    keep = np.float32(1.0 - rho)
+    for c in range(te.shape[0]):
+        for i in range(te.shape[1]):
+            tp[c, i] = np.float32(tp[c, i] * keep)
+            for d in range(8):
+                te[c, i, d] = np.float32(te[c, i, d] * keep)
+        alive = [(nodes, j) for nodes, j in walks[c] if j < math.inf]
+        if rule == RULE_GLOBAL_BEST:
+            depositors = [best_paths[c]] if best_paths[c] is not None else []
+        elif not alive:
+            depositors = []
+        elif rule == RULE_ITERATION_BEST:
+            depositors = [min(alive, key=lambda w: w[1])]  # first of equals
+        elif rule == RULE_BELOW_MEAN:
+            mean = 0.0
+            for _, j in alive:
+                mean += j
+            mean /= len(alive)
+            depositors = [w for w in alive if w[1] <= mean]
+        else:
+            depositors = alive
+        for nodes, j in depositors:
+            _deposit(te[c], tp[c], nodes, q / max(j, 1e-12), nx)
+        if clamp:
+            lo, hi = np.float32(tau_min), np.float32(tau_max)
+            te[c] = np.minimum(np.maximum(te[c], lo), hi)
+            tp[c] = np.minimum(np.maximum(tp[c], lo), hi)
+    return te, tp
+
+
+def keep_candidates(kept, walks, n_keep):
+    """Merge living ants into each colony's ``n_keep`` cheapest distinct paths.
+
+    ``kept[c]`` is a list of ``(nodes, cost)``, cheapest first, a new path placed after
+    the paths of equal cost already kept. Returns the new lists.
+    """
+    out = []
+    for c, colony in enumerate(walks):
+        paths = list(kept[c])
+        for nodes, j in colony:
+            if j == math.inf or any(p == nodes for p, _ in paths):
+                continue
+            pos = sum(1 for _, k in paths if k <= j)
+            paths.insert(pos, (list(nodes), j))
+            paths = paths[:n_keep]
+        out.append(paths)
+    return out
+
+
+def cost_to_go(neighbor, cost, target, turn, blocked):
+    """``ctg[u, a]``: least cost from ``u``, reached with heading ``a``, to ``target``.
+
+    Value iteration of ``ctg[u, a] = min_d cost[u, d] + ctg[u + d, d]`` over the moves
+    ``d`` the turning rule allows after ``a``; blocked nodes (not the target) get ``inf``.
+    """
+    n = neighbor.shape[0]
+    ctg = [[math.inf] * 8 for _ in range(n)]
+    ctg[target] = [0.0] * 8
+    changed = True
+    while changed:
+        changed = False
+        for u in range(n):
+            if u == target or blocked[u]:
+                continue
+            for a in range(8):
+                best = ctg[u][a]
+                for d in range(8):
+                    v = int(neighbor[u, d])
+                    if v >= 0 and turn_ok(a, d, turn):
+                        best = min(best, ctg[v][d] + float(cost[u, d]))
+                if best < ctg[u][a]:
+                    ctg[u][a] = best
+                    changed = True
+    return np.array(ctg)
+
+
+def descend(neighbor, cost, ctg, start, head, target, turn, max_len):
+    """Greedy walk down ``ctg`` (lowest direction on ties); ``[]`` when it gets stuck."""
+    path, s, heading = [int(start)], int(start), int(head)
+    while s != target:
+        options = [(float(cost[s, d]) + float(ctg[neighbor[s, d], d]), d) for d in range(8)
+                   if neighbor[s, d] >= 0 and turn_ok(heading, d, turn)]
+        options = [o for o in options if o[0] < math.inf]
+        if not options or len(path) == max_len:
+            return []
+        _, d = min(options)
+        s, heading = int(neighbor[s, d]), d
+        path.append(s)
+    return path
+
+
+def node_cost_to_go(neighbor, cost, target, blocked=None):
+    """Least cost to ``target`` with neither the turning rule nor the no-revisit rule.
+
+    Plain Dijkstra over nodes, never entering a blocked node: a lower bound of the cost
+    of any flyable path.
+    """
+    dist = [math.inf] * neighbor.shape[0]
+    dist[target] = 0.0
+    heap = [(0.0, target)]
+    while heap:
+        g, v = heapq.heappop(heap)
+        if g > dist[v]:
+            continue
+        for d in range(8):
+            u = int(neighbor[v, (d + 4) % 8])  # u --d--> v
+            if u < 0 or (blocked is not None and blocked[u]):
+                continue
+            if g + float(cost[u, d]) < dist[u]:
+                dist[u] = g + float(cost[u, d])
+                heapq.heappush(heap, (dist[u], u))
+    return np.array(dist)
+
+
+def brute_force_optimum(neighbor, cost, start, head, target, turn, blocked=None):
+    """Cheapest simple turn-constrained path, by depth-first search over all of them.
+
+    The only pruning drops a partial path that cannot beat the best complete one even if
+    the rest of the way were as cheap as the relaxed cost-to-go (no turning rule, no
+    revisit rule): no optimum is lost. Returns ``(cost, nodes)`` or ``(inf, None)`` when
+    the target cannot be reached.
+    """
+    bound = [b * (1.0 - 1e-9) for b in node_cost_to_go(neighbor, cost, target)]
+    best = [math.inf, None]
+    path = [int(start)]
+    on_path = {int(start)}
+
+    def dfs(s, heading, g):
+        if s == target:
+            if g < best[0]:
+                best[:] = [g, list(path)]
+            return
+        for d in range(8):
+            u = int(neighbor[s, d])
+            if u < 0 or u in on_path or not turn_ok(heading, d, turn):
+                continue
+            if blocked is not None and blocked[u] and u != target:
+                continue
+            g_u = g + float(cost[s, d])
+            if g_u + bound[u] >= best[0]:
+                continue
+            path.append(u)
+            on_path.add(u)
+            dfs(u, d, g_u)
+            path.pop()
+            on_path.remove(u)
+
+    dfs(int(start), int(head), 0.0)
+    return best[0], best[1]
+
+
+def shared_nodes(a, b) -> int:
+    """Nodes two paths share, a common start or a common target excepted (SPEC §4)."""
+    common = set(int(x) for x in a) & set(int(x) for x in b)
+    if a[0] == b[0]:
+        common.discard(int(a[0]))
+    if a[-1] == b[-1]:
+        common.discard(int(a[-1]))
+    return len(common)
+
+
+def path_cost(cost, nodes, nx) -> float:
+    """Sum of the edge costs along ``nodes``, start to target."""
+    total = 0.0
+    for a, b in zip(nodes[:-1], nodes[1:], strict=True):
+        total += float(cost[a, step_dir(int(a), int(b), nx)])
+    return total
+
+
+def check_path(neighbor, nx, nodes, start, target, turn, head=-1):
+    """Raise ``AssertionError`` unless ``nodes`` is a flyable path (SPEC §1).
+
+    Flyable: from ``start`` to ``target`` by 8-connected moves inside the region, each
+    heading change (the first one from ``head``, if any) at most ``turn`` 45-degree
+    steps, and no node visited twice.
+    """
+    nodes = [int(n) for n in nodes]
+    assert nodes, "empty path"
+    assert nodes[0] == start, f"path starts at {nodes[0]}, not {start}"
+    assert nodes[-1] == target, f"path ends at {nodes[-1]}, not {target}"
+    assert len(set(nodes)) == len(nodes), f"path revisits a node: {nodes}"
+    heading = head
+    for a, b in zip(nodes[:-1], nodes[1:], strict=True):
+        step = (b % nx - a % nx, b // nx - a // nx)
+        assert step in STEPS and neighbor[a, STEPS.index(step)] == b, f"{a}->{b} is no move"
+        d = STEPS.index(step)
+        assert turn_ok(heading, d, turn), f"turn {heading}->{d} at {a} exceeds {turn}"
+        heading = d
+
+
+def crossings(a, b, nx) -> int:
+    """Squares of the mesh whose two diagonals are flown, one by each path."""
+    def diagonals(path):
+        out = set()
+        for u, v in zip(path[:-1], path[1:], strict=True):
+            (x0, y0), (x1, y1) = (int(u) % nx, int(u) // nx), (int(v) % nx, int(v) // nx)
+            if x0 != x1 and y0 != y1:
+                rising = (x1 - x0) * (y1 - y0) > 0
+                out.add((min(x0, x1), min(y0, y1), rising))
+        return out
+
+    da, db = diagonals(a), diagonals(b)
+    return sum(1 for x, y, rising in da if (x, y, not rising) in db)

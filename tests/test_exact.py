@@ -1,0 +1,86 @@
+"""The exact planner against a brute force over all simple turn-constrained paths."""
+
+from __future__ import annotations
+
+import math
+
+import naive
+import numpy as np
+import pytest
+
+from uavplan.exact import optimal_path, prioritized
+from uavplan.mesh import Mesh
+from uavplan.threats import ThreatDisc
+
+
+def _random_case(size, seed):
+    rng = np.random.default_rng(seed)
+    threats = [ThreatDisc(*rng.uniform(0, size - 1, 2), rng.uniform(0.8, 2.5),
+                          rng.uniform(1.0, 3.0)) for _ in range(rng.integers(1, 4))]
+    mesh = Mesh(size - 1, size - 1, 1.0, threats, 0.75)
+    start, target = (int(x) for x in rng.choice(mesh.n_nodes, 2, replace=False))
+    return mesh, start, target, rng
+
+
+def _check_optimal(mesh, start, head, target, turn, blocked=None):
+    path = optimal_path(mesh, start, head, target, turn, blocked)
+    best, _ = naive.brute_force_optimum(mesh.neighbor, mesh.cost, start, head, target, turn,
+                                        blocked)
+    if best == math.inf:
+        assert len(path) == 0
+        return None
+    naive.check_path(mesh.neighbor, mesh.nx, path, start, target, turn, head)
+    if blocked is not None:
+        assert not blocked[path[1:-1]].any()
+    assert naive.path_cost(mesh.cost, path, mesh.nx) == pytest.approx(best, rel=1e-12)
+    return path
+
+
+@pytest.mark.parametrize("size", [4, 5, 6])
+@pytest.mark.parametrize("turn", [1, 2])
+@pytest.mark.parametrize("headed", [False, True])
+def test_exact_matches_brute_force(size, turn, headed):
+    found = 0
+    for seed in range(8):
+        mesh, start, target, rng = _random_case(size, 1000 * size + 10 * turn + seed)
+        head = int(rng.integers(0, 8)) if headed else -1
+        found += _check_optimal(mesh, start, head, target, turn) is not None
+    assert found > 0
+
+
+@pytest.mark.parametrize("turn", [1, 2])
+def test_exact_matches_brute_force_around_blocked_nodes(turn):
+    for seed in range(8):
+        mesh, start, target, rng = _random_case(6, 77 + seed)
+        blocked = np.zeros(mesh.n_nodes, dtype=np.bool_)
+        blocked[rng.choice(mesh.n_nodes, 6, replace=False)] = True
+        blocked[[start, target]] = False
+        _check_optimal(mesh, start, int(rng.integers(-1, 8)), target, turn, blocked)
+
+
+def test_turning_back_without_revisiting_the_start():
+    # heading north from (3, 0) with 45-degree turns, the target (4, 0) next door: the
+    # cheapest turn-constrained walk loops back through the start, which is not allowed
+    mesh = Mesh(4, 4, 1.0, [], 0.75)
+    start, target = mesh.node_at(3, 0), mesh.node_at(4, 0)
+    path = _check_optimal(mesh, start, 2, target, 1)
+    assert path is not None and len(path) > 3
+
+
+def test_unreachable_target_gives_an_empty_path():
+    # in the corner, heading west with 45-degree turns: every allowed move leaves the region
+    mesh = Mesh(4, 4, 1.0, [], 0.75)
+    assert len(optimal_path(mesh, 0, 4, mesh.n_nodes - 1, 1)) == 0
+
+
+def test_prioritized_paths_are_flyable_and_disjoint(paper, paper_mesh):
+    mesh = paper_mesh
+    starts = [mesh.node_at(*u.start_km) for u in paper.uavs]
+    targets = [mesh.node_at(*u.target_km) for u in paper.uavs]
+    heads = [-1, 2, 1]
+    paths = prioritized(mesh, starts, heads, targets, 1)
+    for p, s, h, t in zip(paths, starts, heads, targets, strict=True):
+        naive.check_path(mesh.neighbor, mesh.nx, p, s, t, 1, h)
+    for i in range(3):
+        for j in range(i + 1, 3):
+            assert not set(paths[i].tolist()) & set(paths[j].tolist())

@@ -1,0 +1,270 @@
+"""The numba kernels agree exactly with their slow twins in ``naive.py`` (same draws)."""
+
+from __future__ import annotations
+
+import math
+
+import naive
+import numpy as np
+import pytest
+from conftest import cost_to_go_tables
+
+from uavplan.aco import AntColonies
+from uavplan.aco import _kernels as K
+from uavplan.mesh import Mesh
+from uavplan.threats import ThreatDisc
+
+RULES = [K.RULE_BELOW_MEAN, K.RULE_ITERATION_BEST, K.RULE_GLOBAL_BEST, K.RULE_ALL]
+
+
+@pytest.fixture(scope="module")
+def mesh():
+    """9 x 8 nodes, two threats: small enough for the twins, big enough for detours."""
+    return Mesh(8, 7, 1.0, [ThreatDisc(3.5, 3.2, 2.5, 2.0), ThreatDisc(6.0, 5.0, 1.8, 1.3)])
+
+
+def point_total(tau_p):
+    """The kernels' input for Eq. 10: every colony's point pheromone summed, in float64."""
+    return tau_p.sum(axis=0, dtype=np.float64)
+
+
+def _team(mesh, turn):
+    """Three colonies: free start, headed starts, two sharing a target."""
+    n = mesh.n_nodes
+    starts = np.array([0, 3, 9], dtype=np.int64)
+    heads = np.array([-1, 2, 1], dtype=np.int64)
+    targets = np.array([n - 1, n - 4, n - 1], dtype=np.int64)
+    ctg, slot = cost_to_go_tables(mesh, targets, turn)
+    return starts, heads, targets, ctg, slot
+
+
+def _walk(mesh, team, heuristic, tau_e, tau_p, alpha, beta, turn, draws, visited, stamp0):
+    starts, heads, targets, ctg, slot = team
+    n_col, n_ant, max_steps = draws.shape
+    if heuristic == K.HEUR_PAPER:
+        ctg, slot, eps = np.zeros((1, 1, 8), dtype=np.float32), np.zeros_like(slot), 0.0
+    else:
+        eps = 0.05
+    paths = np.zeros((n_col, n_ant, max_steps + 1), dtype=np.int32)
+    lens = np.zeros((n_col, n_ant), dtype=np.int64)
+    costs = np.zeros((n_col, n_ant))
+    head = (mesh.neighbor, mesh.cost, mesh.nx, mesh.spacing_km, starts, heads, targets,
+            heuristic, ctg, slot, eps, tau_e, tau_p)
+    tail = (n_col, alpha, beta, turn, draws)
+    K.walk_colonies(*head, point_total(tau_p), *tail, visited, stamp0, paths, lens, costs)
+    twin = naive.walk_colonies(*head, *tail)
+    return paths, lens, costs, twin
+
+
+def _as_walks(paths, lens, costs):
+    return [[([int(x) for x in paths[c, a, : lens[c, a]]], float(costs[c, a]))
+             for a in range(costs.shape[1])] for c in range(costs.shape[0])]
+
+
+def _random_pheromone(rng, n_col, n_nodes):
+    tau_e = rng.uniform(0.1, 10.0, (n_col, n_nodes, 8)).astype(np.float32)
+    tau_p = rng.uniform(0.1, 10.0, (n_col, n_nodes)).astype(np.float32)
+    return tau_e, tau_p
+
+
+@pytest.mark.parametrize("heuristic", [K.HEUR_PAPER, K.HEUR_COST_TO_GO])
+@pytest.mark.parametrize("n_col", [1, 3])
+@pytest.mark.parametrize(("alpha", "beta", "turn"), [(3.0, 2.0, 1), (1.5, 0.7, 2)])
+def test_walk_matches_twin(mesh, heuristic, n_col, alpha, beta, turn):
+    rng = np.random.default_rng(7)
+    team = [x[:n_col] if x.ndim == 1 else x for x in _team(mesh, turn)]
+    tau_e, tau_p = _random_pheromone(rng, n_col, mesh.n_nodes)
+    visited = np.zeros((n_col, mesh.n_nodes), dtype=np.int32)
+    n_ant, max_steps = 16, 30
+    seen_alive = False
+    for it in range(2):  # the second pass reuses the visited stamps of the first
+        draws = rng.random((n_col, n_ant, max_steps), dtype=np.float32)
+        paths, lens, costs, twin = _walk(mesh, team, heuristic, tau_e, tau_p, alpha, beta,
+                                         turn, draws, visited, it * n_ant)
+        assert _as_walks(paths, lens, costs) == twin
+        seen_alive |= bool(np.isfinite(costs).any())
+    assert seen_alive
+
+
+def test_walk_out_of_steps_is_dead(mesh):
+    """An ant that runs out of steps is dead, in the kernel and in the twin."""
+    rng = np.random.default_rng(3)
+    team = _team(mesh, 1)
+    tau_e, tau_p = _random_pheromone(rng, 3, mesh.n_nodes)
+    draws = rng.random((3, 8, 5), dtype=np.float32)  # 5 steps cannot reach any target
+    visited = np.zeros((3, mesh.n_nodes), dtype=np.int32)
+    paths, lens, costs, twin = _walk(mesh, team, K.HEUR_COST_TO_GO, tau_e, tau_p, 3.0, 2.0,
+                                     1, draws, visited, 0)
+    assert np.isinf(costs).all()
+    assert _as_walks(paths, lens, costs) == twin
+
+
+def _iterate(mesh, team, heuristic, rng, n_col, n_ant=12, max_steps=40):
+    tau_e, tau_p = _random_pheromone(rng, n_col, mesh.n_nodes)
+    draws = rng.random((n_col, n_ant, max_steps), dtype=np.float32)
+    visited = np.zeros((n_col, mesh.n_nodes), dtype=np.int32)
+    paths, lens, costs, _ = _walk(mesh, team, heuristic, tau_e, tau_p, 3.0, 2.0, 1, draws,
+                                  visited, 0)
+    return tau_e, tau_p, paths, lens, costs
+
+
+@pytest.mark.parametrize("rule", RULES)
+@pytest.mark.parametrize("clamp", [True, False])
+@pytest.mark.parametrize("heuristic", [K.HEUR_PAPER, K.HEUR_COST_TO_GO])
+def test_update_matches_twin(mesh, rule, clamp, heuristic):
+    rng = np.random.default_rng(11 + rule)
+    team = _team(mesh, 1)
+    tau_e, tau_p, paths, lens, costs = _iterate(mesh, team, heuristic, rng, 3)
+    costs[2] = np.inf  # a colony whose ants all died deposits nothing
+    cand_paths = np.zeros((3, 4, paths.shape[2]), dtype=np.int32)
+    cand_lens = np.zeros((3, 4), dtype=np.int64)
+    cand_costs = np.full((3, 4), np.inf)
+    K.keep_candidates(paths, lens, costs, cand_paths, cand_lens, cand_costs)
+    walks = _as_walks(paths, lens, costs)
+    best = [([int(x) for x in cand_paths[c, 0, : cand_lens[c, 0]]], float(cand_costs[c, 0]))
+            if np.isfinite(cand_costs[c, 0]) else None for c in range(3)]
+    rho, q, lo, hi = 0.7, 10.0, 0.1, 10.0
+    want_e, want_p = naive.update_pheromone(tau_e, tau_p, walks, best, mesh.nx, rho, q, lo,
+                                            hi, rule, clamp)
+    K.update_pheromone(tau_e, tau_p, paths, lens, costs, cand_paths, cand_lens, cand_costs,
+                       mesh.nx, rho, q, lo, hi, rule, clamp)
+    assert np.array_equal(tau_e, want_e)
+    assert np.array_equal(tau_p, want_p)
+
+
+def test_keep_candidates_matches_twin(mesh):
+    rng = np.random.default_rng(5)
+    team = _team(mesh, 1)
+    n_col, n_keep = 3, 4
+    max_steps = 40
+    cand_paths = np.zeros((n_col, n_keep, max_steps + 1), dtype=np.int32)
+    cand_lens = np.zeros((n_col, n_keep), dtype=np.int64)
+    cand_costs = np.full((n_col, n_keep), np.inf)
+    kept = [[] for _ in range(n_col)]
+    repeats = 0
+    for _ in range(6):
+        _, _, paths, lens, costs = _iterate(mesh, team, K.HEUR_COST_TO_GO, rng, n_col,
+                                            max_steps=max_steps)
+        walks = _as_walks(paths, lens, costs)
+        repeats += sum(len(c) - len({tuple(p) for p, j in c if j < math.inf}) for c in walks)
+        K.keep_candidates(paths, lens, costs, cand_paths, cand_lens, cand_costs)
+        kept = naive.keep_candidates(kept, walks, n_keep)
+        got = [[([int(x) for x in cand_paths[c, k, : cand_lens[c, k]]], float(cand_costs[c, k]))
+                for k in range(n_keep) if np.isfinite(cand_costs[c, k])] for c in range(n_col)]
+        assert got == kept
+    assert repeats > 0, "no repeated path: the test did not exercise the duplicate rule"
+    assert all(len(k) == n_keep for k in kept)
+
+
+@pytest.mark.parametrize("turn", [1, 2, 3, 4])
+@pytest.mark.parametrize("with_blocked", [False, True])
+def test_cost_to_go_and_descend_match_twins(turn, with_blocked):
+    mesh = Mesh(6, 5, 1.0, [ThreatDisc(2.6, 2.4, 1.7, 2.0)])
+    rng = np.random.default_rng(turn)
+    blocked = np.zeros(mesh.n_nodes, dtype=np.bool_)
+    if with_blocked:
+        blocked[rng.choice(mesh.n_nodes, 8, replace=False)] = True
+    for target in (0, mesh.n_nodes - 1, 17):
+        got = K.cost_to_go(mesh.neighbor, mesh.cost, target, turn, blocked)
+        want = naive.cost_to_go(mesh.neighbor, mesh.cost, target, turn, blocked)
+        assert np.array_equal(got, want)
+        for start in range(0, mesh.n_nodes, 5):
+            for head in (-1, 0, 3, 6):
+                path = K.descend(mesh.neighbor, mesh.cost, got, start, head, target, turn,
+                                 mesh.n_nodes)
+                twin = naive.descend(mesh.neighbor, mesh.cost, got, start, head, target, turn,
+                                     mesh.n_nodes)
+                assert path.tolist() == twin
+
+
+@pytest.mark.parametrize("heuristic", [K.HEUR_PAPER, K.HEUR_COST_TO_GO])
+@pytest.mark.parametrize(("rule", "clamp"), [(K.RULE_BELOW_MEAN, True),
+                                             (K.RULE_ITERATION_BEST, True),
+                                             (K.RULE_GLOBAL_BEST, True), (K.RULE_ALL, False)])
+def test_colony_iteration_matches_the_twins_in_turn(mesh, heuristic, rule, clamp):
+    """The fused kernel the colonies run = walk, keep candidates, update, per colony; the
+    ants of an iteration may be walked in batches."""
+    rng = np.random.default_rng(21 + rule)
+    starts, heads, targets, ctg, slot = _team(mesh, 1)
+    if heuristic == K.HEUR_PAPER:
+        ctg, slot, eps = np.zeros((1, 1, 8), dtype=np.float32), np.zeros_like(slot), 0.0
+    else:
+        eps = 0.05
+    n_col, n_ant, max_steps, n_keep = 3, 10, 40, 3
+    rho, q, lo, hi, alpha, beta = 0.7, 10.0, 0.1, 10.0, 3.0, 2.0
+    tau_e, tau_p = _random_pheromone(rng, n_col, mesh.n_nodes)
+    want_e, want_p = tau_e.copy(), tau_p.copy()
+    visited = np.zeros((n_col, mesh.n_nodes), dtype=np.int32)
+    paths = np.zeros((n_col, n_ant, max_steps + 1), dtype=np.int32)
+    lens = np.zeros((n_col, n_ant), dtype=np.int64)
+    costs = np.zeros((n_col, n_ant))
+    cand_paths = np.zeros((n_col, n_keep, max_steps + 1), dtype=np.int32)
+    cand_lens = np.zeros((n_col, n_keep), dtype=np.int64)
+    cand_costs = np.full((n_col, n_keep), np.inf)
+    kept = [[] for _ in range(n_col)]
+    for it in range(4):
+        draws = rng.random((n_col, n_ant, max_steps), dtype=np.float32)
+        total = point_total(tau_p)
+        for a0, a1 in ((0, 4), (4, n_ant)):  # an iteration's ants in two calls, as one
+            K.colony_iteration(mesh.neighbor, mesh.cost, mesh.nx, mesh.spacing_km, starts,
+                               heads, targets, heuristic, ctg, slot, eps, tau_e, tau_p, total,
+                               n_col, alpha, beta, 1, draws, visited, it * n_ant, paths, lens,
+                               costs, cand_paths, cand_lens, cand_costs, rho, q, lo, hi, rule,
+                               clamp, a0, a1, a1 == n_ant)
+        walks = naive.walk_colonies(mesh.neighbor, mesh.cost, mesh.nx, mesh.spacing_km,
+                                    starts, heads, targets, heuristic, ctg, slot, eps, want_e,
+                                    want_p, n_col, alpha, beta, 1, draws)
+        kept = naive.keep_candidates(kept, walks, n_keep)
+        best = [k[0] if k else None for k in kept]
+        want_e, want_p = naive.update_pheromone(want_e, want_p, walks, best, mesh.nx, rho, q,
+                                                lo, hi, rule, clamp)
+        assert _as_walks(paths, lens, costs) == walks
+        got = [[([int(x) for x in cand_paths[c, k, : cand_lens[c, k]]], float(cand_costs[c, k]))
+                for k in range(n_keep) if np.isfinite(cand_costs[c, k])] for c in range(n_col)]
+        assert got == kept
+        assert np.array_equal(tau_e, want_e)
+        assert np.array_equal(tau_p, want_p)
+
+
+def test_node_cost_to_go_matches_twin():
+    mesh = Mesh(6, 5, 1.0, [ThreatDisc(2.6, 2.4, 1.7, 2.0)])
+    blocked = np.zeros(mesh.n_nodes, dtype=np.bool_)
+    blocked[[8, 9, 15, 22]] = True
+    for target in (0, 17, mesh.n_nodes - 1):
+        for mask in (np.zeros_like(blocked), blocked):
+            got = K.node_cost_to_go(mesh.neighbor, mesh.cost, target, mask)
+            want = naive.node_cost_to_go(mesh.neighbor, mesh.cost, target, mask)
+            assert np.array_equal(got, want)
+
+
+def _solve_once(colonies, mesh, rng, turn=1):
+    """One iteration of three colonies from the corners of the paper mesh."""
+    n = mesh.n_nodes
+    starts = np.array([0, 20, 40], dtype=np.int64)
+    targets = np.array([n - 1, n - 30, n - 1], dtype=np.int64)
+    heads = np.full(3, -1, dtype=np.int64)
+    ctg, slot = cost_to_go_tables(mesh, targets, turn)
+    return colonies.solve(mesh, starts, heads, targets, turn, rng, ctg, slot)
+
+
+@pytest.mark.parametrize("deposit", ["below-mean", "iteration-best", "global-best"])
+def test_max_min_pheromone_stays_in_bounds(paper_mesh, deposit):
+    colonies = AntColonies(ants=10, iterations=1, tau_min=0.1, tau_max=10.0, deposit=deposit)
+    rng = np.random.default_rng(0)
+    for _ in range(6):  # one update per solve; the pheromone is kept between solves
+        _solve_once(colonies, paper_mesh, rng)
+        for tau in (colonies.tau_edge_, colonies.tau_point_):
+            assert tau.min() >= np.float32(0.1)
+            assert tau.max() <= np.float32(10.0)
+    # the bounds are reached: evaporation alone would go far below tau_min by now
+    assert colonies.tau_point_.min() == np.float32(0.1)
+
+
+def test_ant_system_is_not_clamped(paper_mesh):
+    colonies = AntColonies(ants=20, iterations=1, tau_min=0.1, tau_max=10.0, max_min=False)
+    rng = np.random.default_rng(0)
+    for _ in range(6):
+        _solve_once(colonies, paper_mesh, rng)
+    # never-visited edges evaporate to 10 * 0.3**6, deposits pile up on the start nodes
+    assert colonies.tau_edge_.min() < 0.1
+    assert colonies.tau_point_.max() > 10.0
