@@ -86,7 +86,14 @@ def _with_planner(scenario: Scenario, **changes) -> Scenario:
     try:
         return parse_scenario(data, "options")
     except ScenarioError as e:
-        raise UsageError(str(e).replace("options: planner.", "--").replace("_", "-")) from None
+        message = str(e)
+        for field, flag in _FLAGS.items():
+            message = message.replace(f"options: planner.{field}", flag)
+        raise UsageError(message) from None
+
+
+#: planner fields and the options that set them
+_FLAGS = {"time_limit_s": "--time-limit", "seed": "--seed", "algorithm": "--algorithm"}
 
 
 def _fmt(x, spec=".1f") -> str:
@@ -583,7 +590,8 @@ def print_bench(result, console: Console = out) -> None:
             "cost ratio worst", "shared nodes (runs)", "crossings", "ETA found", "ETA s med",
             "turn viol.", "peak RSS MiB")
     for col in cols:
-        table.add_column(col, justify="left" if col in ("suite", "planner") else "right")
+        text = col in ("suite", "planner")
+        table.add_column(col, justify="left" if text else "right", no_wrap=text)
     for r in result.rows:
         table.add_row(
             r["suite"], r["planner"], str(r["runs"]), _fmt(r["plan_s_median"], ".3f"),
@@ -593,11 +601,14 @@ def print_bench(result, console: Console = out) -> None:
             f"{r['eta_found']}/{r['runs']}", _fmt(r["eta_s"]), str(r["turn_violations"]),
             _fmt(r["peak_rss_mb"], ".0f"),
         )
-    console.print(table)
+    # wide enough for every column, on a narrow terminal too (a pipe counts as 80 wide)
+    wide = Console(file=console.file, width=max(console.width, 172), highlight=False,
+                   force_terminal=console.is_terminal, color_system=console.color_system)
+    wide.print(table)
     for note in result.notes:
-        console.print(f"note: {note}")
+        console.print(f"note: {note}", soft_wrap=True)
     for t in result.targets:
-        console.print(f"{'met' if t.met else 'NOT met'}: {t.text}")
+        console.print(f"{'met' if t.met else 'NOT met'}: {t.text}", soft_wrap=True)
 
 
 @app.command("bench")
