@@ -302,6 +302,12 @@ def plan_team(
     if decision.status == "hold":
         held = [u.id for u in plans if u.hold]
         notes.append(f"no common arrival window: {', '.join(held)} fly holding loops")
+    for u in plans:
+        if u.chosen is not None and u.chosen.inside_km > 0:
+            notes.append(f"{u.id} cannot keep out of every threat: {u.chosen.inside_km:.1f} km "
+                         "of its path is inside one or within its keep-out margin")
+        if u.status == "infeasible":
+            notes.append(f"{u.id} has no path to its target")
     return TeamPlan(
         scenario=scenario.name,
         planner=_planner_name(algorithm, p.heuristic),
