@@ -36,6 +36,11 @@ __all__ = [
 ]
 
 
+#: The largest mesh (a 1414 x 1414 grid) and the most memory the colonies may need.
+MAX_NODES = 2_000_000
+MAX_PLANNER_GIB = 8.0
+
+
 class ScenarioError(ValueError):
     """A scenario (or another input file) that cannot be used; the message is one line."""
 
@@ -61,9 +66,19 @@ class Region(_Model):
             cells = getattr(self, name) / self.spacing_km
             if cells < 1:
                 raise ValueError(f"{name} must be at least spacing_km ({self.spacing_km})")
-            if cells > 5000:
-                raise ValueError(f"{name}/spacing_km gives {cells:.0f} cells, more than 5000")
+        if self.n_nodes > MAX_NODES:
+            raise ValueError(
+                f"a {self.width_km:g} x {self.height_km:g} km region at spacing_km "
+                f"{self.spacing_km:g} has {self.n_nodes} mesh nodes, more than {MAX_NODES}"
+            )
         return self
+
+    @property
+    def n_nodes(self) -> int:
+        """Mesh nodes: ``(round(width / h) + 1) * (round(height / h) + 1)``."""
+        nx = round(self.width_km / self.spacing_km) + 1
+        ny = round(self.height_km / self.spacing_km) + 1
+        return int(nx * ny)
 
 
 class Cost(_Model):
@@ -154,7 +169,7 @@ class Planner(_Model):
     algorithm: Algorithm = "aco"
     heuristic: Literal["cost-to-go", "paper"] = "cost-to-go"
     deposit: Literal["below-mean", "iteration-best", "global-best"] = "below-mean"
-    ants: int = Field(20, ge=1, le=100_000)
+    ants: int = Field(20, ge=1, le=20_000)
     iterations: int = Field(20, ge=1, le=100_000)
     alpha: float = Field(3.0, ge=0, le=20)
     beta: float = Field(2.0, ge=0, le=20)
@@ -237,6 +252,13 @@ class Scenario(_Model):
                         f"uavs[{k}].{field}: {[x, y]} is outside the region "
                         f"[0, {self.region.width_km}] x [0, {self.region.height_km}]"
                     )
+        gib = self.planner_memory_gib()
+        if gib > MAX_PLANNER_GIB:
+            raise ValueError(
+                f"uavs: {len(self.uavs)} UAVs x {self.planner.ants} ants on "
+                f"{self.region.n_nodes} mesh nodes need about {gib:.1f} GiB, more than "
+                f"{MAX_PLANNER_GIB:g}; use fewer UAVs, ants or nodes"
+            )
         n_threats = len(self.threats) + len(self.popup_threats)
         for k, upd in enumerate(self.threat_updates):
             if upd.threat >= n_threats:
@@ -245,6 +267,16 @@ class Scenario(_Model):
                     f"(there are {n_threats})"
                 )
         return self
+
+    def planner_memory_gib(self) -> float:
+        """About how much memory the colonies need: pheromone, visit marks, ant paths."""
+        r = self.region
+        nx = round(r.width_km / r.spacing_km) + 1
+        ny = round(r.height_km / r.spacing_km) + 1
+        n_uav = len(self.uavs)
+        steps = min(nx * ny, 4 * (nx + ny))
+        per_colony = r.n_nodes * (8 * 4 + 4 + 4 + 4) + self.planner.ants * steps * 8
+        return n_uav * per_colony / 2**30
 
     def all_threats(self) -> list[Threat]:
         """Known threats followed by pop-ups, in the numbering events use."""
@@ -262,18 +294,28 @@ class Scenario(_Model):
         return out
 
 
+def _key(part) -> str:
+    """A location part as the user would write it; odd keys quoted, so the line stays one."""
+    if isinstance(part, int):
+        return f"[{part}]"
+    text = str(part)
+    return text if text.isprintable() and text.strip() == text and text else json.dumps(text)
+
+
 def _describe(err: ValidationError) -> str:
+    """One line for the first error: where (as a path of keys), what, and the value."""
     e = err.errors()[0]
-    loc = ".".join(str(p) if not isinstance(p, int) else f"[{p}]" for p in e["loc"])
-    loc = loc.replace(".[", "[")
-    msg = e["msg"].removeprefix("Value error, ")
+    loc = ".".join(_key(p) for p in e["loc"]).replace(".[", "[")
+    msg = " ".join(e["msg"].removeprefix("Value error, ").split())
     if e["type"] == "extra_forbidden":
         return f"{loc}: unknown key"
     value = e.get("input")
-    text = json.dumps(value, default=str) if not isinstance(value, dict) else "{...}"
+    if isinstance(value, dict) or not loc:
+        return f"{loc}: {msg}" if loc else msg
+    text = json.dumps(value, default=str)
     if len(text) > 60:
         text = text[:57] + "..."
-    return f"{loc}: {msg} (got {text})" if loc else msg
+    return f"{loc}: {msg} (got {text})"
 
 
 def parse_scenario(data: object, source: str = "scenario") -> Scenario:

@@ -1,0 +1,136 @@
+"""Fuzzed scenario input: the only allowed failure is uavplan's own one-line error.
+
+Hypothesis draws random YAML/JSON trees, and valid scenarios with one field replaced by
+an out-of-range number, a wrong type, a huge or tiny value or a unicode string. Every
+example must either validate or raise ScenarioError with one line; through the CLI,
+exit status 2, no traceback and no output file.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+
+import yaml
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+from typer.testing import CliRunner
+
+from uavplan.cli import app
+from uavplan.scenario import Scenario, ScenarioError, parse_scenario
+
+VALID = {
+    "name": "fuzz",
+    "region": {"width_km": 8, "height_km": 8, "spacing_km": 1.0},
+    "cost": {"threat_weight": 0.75},
+    "threats": [{"center_km": [4, 4], "radius_km": 1.5, "grade": 2}],
+    "popup_threats": [{"center_km": [2, 6], "radius_km": 1, "grade": 1, "appears_at_s": 3}],
+    "threat_updates": [{"threat": 0, "at_s": 5, "radius_km": 2}],
+    "uavs": [
+        {"id": "UAV-1", "start_km": [1, 1], "target_km": [7, 7], "speed_mps": [200, 300]},
+        {"id": "UAV-2", "start_km": [7, 1], "target_km": [1, 7], "speed_mps": [200, 300]},
+    ],
+    "planner": {"ants": 5, "iterations": 4, "seed": 3},
+    "simulation": {"dt_s": 1.0, "sensor_range_km": 2},
+}
+
+leaves = st.one_of(
+    st.none(), st.booleans(),
+    st.integers(min_value=-(10**18), max_value=10**18),
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.sampled_from([0, -1, 1e-300, 1e300, -0.0, 45, 46, 180, 360, 2**63, 0.5, 1.0]),
+    st.text(max_size=16),
+    st.sampled_from(["UAV-1", "ü✈ drone", "", " ", "aco", "paper", "exact"]),
+)
+trees = st.recursive(
+    leaves,
+    lambda inner: st.lists(inner, max_size=4) | st.dictionaries(st.text(max_size=10), inner,
+                                                               max_size=5),
+    max_leaves=25,
+)
+
+
+def _paths(node, prefix=()):
+    """Every key path into a JSON tree."""
+    yield prefix
+    if isinstance(node, dict):
+        for k, v in node.items():
+            yield from _paths(v, (*prefix, k))
+    elif isinstance(node, list):
+        for k, v in enumerate(node):
+            yield from _paths(v, (*prefix, k))
+
+
+PATHS = [p for p in _paths(VALID) if p]
+
+
+@st.composite
+def mutated(draw):
+    data = json.loads(json.dumps(VALID))
+    for _ in range(draw(st.integers(1, 3))):
+        path = draw(st.sampled_from(PATHS))
+        parent = data
+        try:
+            for key in path[:-1]:
+                parent = parent[key]
+            kind = draw(st.sampled_from(["replace", "replace", "delete", "extra"]))
+            if kind == "replace":
+                parent[path[-1]] = draw(trees)
+            elif kind == "delete":
+                del parent[path[-1]]
+            elif isinstance(parent, dict):
+                parent[draw(st.text(min_size=1, max_size=8))] = draw(leaves)
+        except (KeyError, IndexError, TypeError):
+            pass  # an earlier mutation removed the place
+    return data
+
+
+def _check(data) -> Scenario | None:
+    try:
+        return parse_scenario(data, "fuzz.yaml")
+    except ScenarioError as e:
+        text = str(e)
+        assert text.startswith("fuzz.yaml") and "\n" not in text and len(text) < 400
+        return None
+
+
+@settings(max_examples=800, deadline=None)
+@given(trees)
+def test_random_trees_validate_or_fail_with_one_line(tree):
+    _check(tree)
+
+
+@settings(max_examples=1000, deadline=None)
+@given(mutated())
+def test_mutated_scenarios_validate_or_fail_with_one_line(data):
+    sc = _check(data)
+    if sc is not None:
+        # a scenario that validates is usable: finite numbers, UAVs inside the region
+        for u in sc.uavs:
+            lo, hi = u.speed_mps
+            assert 0 < lo <= hi and math.isfinite(hi)
+            for x, y in (u.start_km, u.target_km):
+                assert 0 <= x <= sc.region.width_km and 0 <= y <= sc.region.height_km
+
+
+runner = CliRunner()
+
+
+@settings(max_examples=200, deadline=None,
+          suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
+@given(data=mutated(), as_json=st.booleans())
+def test_cli_plan_on_fuzzed_files(tmp_path, data, as_json):
+    src = tmp_path / ("s.json" if as_json else "s.yaml")
+    out = tmp_path / "result.json"
+    out.unlink(missing_ok=True)
+    src.write_text(json.dumps(data) if as_json else yaml.safe_dump(data, allow_unicode=True),
+                   encoding="utf-8")
+    result = runner.invoke(app, ["plan", str(src), "--out", str(out), "--time-limit", "2",
+                                 "--quiet"])
+    assert result.exit_code in (0, 2), result.output
+    assert "Traceback" not in result.output
+    if result.exit_code == 2:
+        assert result.output.startswith("error: ") and result.output.count("\n") == 1
+        assert not out.exists()
+    else:
+        assert json.loads(out.read_text())["format"] == "uavplan-result/1"
