@@ -178,6 +178,8 @@ def _search(reach, base_cost, hold_cost, table, t0, earliest: bool, seeds=(),
     best = [key(conf, t0, sum(hold_cost(i, a, t0) for i, a in enumerate(chosen))), t0,
             list(chosen)]
     for seed in seeds:
+        if any(a is None or not 0 <= a < len(reach[i]) for i, a in enumerate(seed)):
+            continue  # made before this UAV had candidates
         window = [(t0, math.inf)]
         for i, a in enumerate(seed):
             window = intersect(window, reach[i][a])
