@@ -453,6 +453,7 @@ def _sweep_client(scheduler: str | None, workers: int):
     local cluster of worker processes, returned so that it is closed after the run."""
     import logging
 
+    import dask
     from distributed import Client, LocalCluster
 
     if scheduler is not None:
@@ -460,10 +461,12 @@ def _sweep_client(scheduler: str | None, workers: int):
             return Client(scheduler, timeout="10s"), None
         except (OSError, TimeoutError, ValueError) as e:
             raise UsageError(f"--scheduler: cannot connect to {scheduler}: {e}") from None
-    # the processes are the parallelism: one numba thread each
-    cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                           dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR,
-                           env={"NUMBA_NUM_THREADS": "1"})
+    # the processes are the parallelism: one numba thread each, and no sampling profiler
+    # (it costs a few per cent of every item)
+    with dask.config.set({"distributed.worker.profile.enabled": False}):
+        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                               dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR,
+                               env={"NUMBA_NUM_THREADS": "1"})
     return Client(cluster), cluster
 
 
@@ -541,7 +544,7 @@ def sweep_command(
         raise typer.Exit(1) from None
     except KeyboardInterrupt:
         err.print(f"interrupted: finished items are in {out_path}; run the same command to "
-                  "continue")
+                  "continue", soft_wrap=True)
         raise typer.Exit(130) from None
     finally:
         client.close()
@@ -549,7 +552,7 @@ def sweep_command(
             cluster.close()
     if not quiet:
         out.print(f"ran {len(todo)} items ({failed} failed), {total - len(todo)} were done "
-                  f"before; results in {out_path}")
+                  f"before; results in {out_path}", soft_wrap=True)
 
 
 @app.command("sweep-report")
@@ -565,7 +568,7 @@ def sweep_report(
 ) -> None:
     """Summarize a sweep per parameter setting; plot the summary against each parameter."""
     from . import sweep as sw
-    from .sweep_plots import marginal_png
+    from .plotting import marginal_png
 
     res = sw.read_results(results)
     _check_folder(out_dir)
@@ -580,7 +583,7 @@ def sweep_report(
     _write_files(files, force)
     if not quiet:
         out.print(markdown, markup=False, soft_wrap=True, end="")
-        out.print(f"wrote {', '.join(str(p) for p in files)}")
+        out.print(f"wrote {', '.join(str(p) for p in files)}", soft_wrap=True)
 
 
 def print_bench(result, console: Console = out) -> None:

@@ -9,6 +9,7 @@ its colour in all of them.
 from __future__ import annotations
 
 import io
+import math
 import os
 import tempfile
 from collections.abc import Callable
@@ -37,6 +38,8 @@ __all__ = [
     "can_write_mp4",
     "DEFAULT_FRAMES",
     "DEFAULT_FPS",
+    "SWEEP_LABELS",
+    "marginal_png",
 ]
 
 #: Figure names, in the order the report shows them.
@@ -652,3 +655,49 @@ def animation_bytes(data: dict, **kwargs) -> bytes:
         path = Path(tmp) / "mission.gif"
         animate(data, path, **kwargs)
         return path.read_bytes()
+
+
+# -- sweep summaries -------------------------------------------------------------------
+
+#: The summary columns that are plotted, with their axis titles.
+SWEEP_LABELS = {
+    "success_rate": "success rate",
+    "eta_feasible_rate": "simultaneous arrival rate",
+    "cost_ratio_mean": "cost / exact bound (mean)",
+    "cost_ratio_max": "cost / exact bound (max)",
+    "shared_nodes_mean": "shared nodes (mean)",
+    "replans_mean": "replans (mean)",
+    "arrival_spread_s_max": "arrival spread s (max)",
+    "plan_s_median": "plan time s (median)",
+}
+
+
+def marginal_png(param: str, rows: list[dict], title: str = "") -> bytes:
+    """A PNG with one panel per summary column against ``param``.
+
+    ``rows`` has one row per value of ``param`` (:func:`uavplan.sweep.summarize` with
+    ``by=[param]``: each value averaged over the other parameters and the seeds).
+    """
+    values = [r[param] for r in rows]
+    numeric = all(isinstance(v, int | float) and not isinstance(v, bool) for v in values)
+    if numeric:
+        rows = sorted(rows, key=lambda r: r[param])
+    metrics = [m for m in SWEEP_LABELS if m in rows[0]]
+    ncols = min(len(metrics), 4)
+    nrows = math.ceil(len(metrics) / ncols)
+    fig = Figure(figsize=(3.2 * ncols, 2.6 * nrows), layout="constrained")
+    axes = fig.subplots(nrows, ncols, squeeze=False).ravel()
+    x = [r[param] for r in rows] if numeric else list(range(len(rows)))
+    for ax, m in zip(axes, metrics, strict=False):
+        y = [math.nan if r[m] is None else r[m] for r in rows]
+        ax.plot(x, y, marker="o", color="tab:blue")
+        ax.set_title(SWEEP_LABELS[m], fontsize=9)
+        ax.set_xlabel(param, fontsize=8)
+        ax.tick_params(labelsize=8)
+        ax.grid(alpha=0.3)
+        if not numeric:
+            ax.set_xticks(x, [str(r[param]) for r in rows])
+    for ax in axes[len(metrics):]:
+        ax.set_visible(False)
+    fig.suptitle(f"{title} against {param}".strip(), fontsize=10)
+    return render(fig)
