@@ -14,11 +14,13 @@ import html
 import math
 from collections.abc import Callable
 from pathlib import Path
+from typing import Annotated, Literal
 
 import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from .results import write_atomic
-from .scenario import Scenario, ScenarioError, parse_scenario, read_tree
+from .scenario import Scenario, ScenarioError, describe_error, parse_scenario, read_tree
 
 __all__ = [
     "RESULT_FORMAT",
@@ -38,15 +40,144 @@ __all__ = [
 RESULT_FORMAT = "uavplan-result/1"
 MISSION_FORMAT = "uavplan-mission/1"
 
-_PLAN_KEYS = ("scenario", "eta_s", "uavs")
-_PLAN_UAV_KEYS = ("id", "waypoints_km", "smoothed_km", "speed_mps")
-_MISSION_KEYS = ("scenario", "plans", "events", "uavs", "threats")
-_MISSION_UAV_KEYS = ("id", "track")
-_EVENT_KEYS = ("t_s", "kind")
-_THREAT_KEYS = ("index", "center_km", "radius_km", "popup")
-
 
 # -- reading ---------------------------------------------------------------------------
+
+Finite = Annotated[float, Field(allow_inf_nan=False)]
+NonNeg = Annotated[float, Field(ge=0, allow_inf_nan=False)]
+Positive = Annotated[float, Field(gt=0, allow_inf_nan=False)]
+XY = tuple[Finite, Finite]
+Window = tuple[Finite, Finite]
+
+
+class _Read(BaseModel):
+    """What the plots, exports and the report read; other keys are allowed and ignored."""
+
+    model_config = ConfigDict(extra="ignore", allow_inf_nan=False)
+
+
+class _Cost(_Read):
+    total: Finite
+    threat: NonNeg
+    fuel: NonNeg
+
+
+class _Candidate(_Read):
+    waypoints_km: list[XY] = Field(min_length=1)
+    length_km: NonNeg
+    cost: Finite
+    flown_length_km: NonNeg | None = None
+    window_s: Window | None = None
+    chosen: bool = False
+
+
+class _Hold(_Read):
+    loops: int = Field(ge=1, le=10_000)
+    radius_km: Positive
+
+
+class _PlanUav(_Read):
+    id: str
+    status: str = "ok"
+    waypoints_km: list[XY]
+    smoothed_km: list[XY]
+    length_km: NonNeg = 0.0
+    flown_length_km: NonNeg | None = None
+    speed_mps: Positive | None
+    departure_s: NonNeg = 0.0
+    arrival_s: Finite | None = None
+    cost: _Cost | None = None
+    candidates: list[_Candidate] = []
+    min_turn_radius_km: Positive | None = None
+    hold: _Hold | None = None
+
+    @model_validator(mode="after")
+    def _flyable(self) -> _PlanUav:
+        if self.speed_mps is not None and not (self.waypoints_km and self.smoothed_km):
+            raise ValueError("a UAV with a speed needs waypoints_km and smoothed_km")
+        return self
+
+
+class _Conflicts(_Read):
+    shared_nodes: int = Field(0, ge=0)
+    crossings: int = Field(0, ge=0)
+    min_separation_km: NonNeg | None = None
+
+
+class _Plan(_Read):
+    scenario: str
+    eta_s: Finite | None
+    uavs: list[_PlanUav] = Field(min_length=1)
+    status: str = "ok"
+    t_s: NonNeg = 0.0
+    common_windows_s: list[Window] = []
+    convergence: dict[str, list[Finite | None]] = {}
+    conflicts: _Conflicts | None = None
+
+    @model_validator(mode="after")
+    def _distinct(self) -> _Plan:
+        ids = [u.id for u in self.uavs]
+        if len(set(ids)) != len(ids):
+            raise ValueError(f"duplicate UAV ids in {ids}")
+        return self
+
+
+class _Result(_Plan):
+    format: Literal["uavplan-result/1"]
+
+
+class _MissionUav(_Read):
+    id: str
+    status: str = "arrived"
+    track: list[tuple[NonNeg, Finite, Finite, NonNeg]] = Field(min_length=1)
+    arrival_s: NonNeg | None = None
+    threat_flown: NonNeg = 0.0
+    min_turn_radius_km: Positive | None = None
+
+    @model_validator(mode="after")
+    def _in_time(self) -> _MissionUav:
+        times = [p[0] for p in self.track]
+        if any(b < a for a, b in zip(times[:-1], times[1:], strict=True)):
+            raise ValueError("track times go backwards")
+        return self
+
+
+class _Event(_Read):
+    t_s: NonNeg
+    kind: Literal["detect", "update", "replan", "arrive", "abort"]
+    uav: str | None = None
+    threat: int | None = Field(None, ge=0)
+    eta_s: Finite | None = None
+    compute_s: NonNeg | None = None
+    detail: str = ""
+
+
+class _Change(_Read):
+    t_s: NonNeg
+    radius_km: Positive
+    grade: Positive
+
+
+class _ThreatState(_Read):
+    index: int = Field(ge=0)
+    center_km: XY
+    radius_km: Positive
+    grade: Positive = 1.0
+    popup: bool
+    appears_at_s: NonNeg | None = None
+    detected_s: NonNeg | None = None
+    history: list[_Change] = []
+
+
+class _Mission(_Read):
+    format: Literal["uavplan-mission/1"]
+    scenario: str
+    plans: list[_Plan] = Field(min_length=1)
+    events: list[_Event]
+    uavs: list[_MissionUav] = Field(min_length=1)
+    threats: list[_ThreatState]
+    arrival_spread_s: NonNeg | None = None
+    min_separation_km: NonNeg | None = None
 
 
 def load_output(path: str | Path) -> dict:
@@ -54,37 +185,12 @@ def load_output(path: str | Path) -> dict:
     return check_output(read_tree(path), str(path))
 
 
-def _need(obj: object, keys: tuple[str, ...], where: str) -> None:
-    if not isinstance(obj, dict):
-        raise ScenarioError(f"{where}: expected an object, got {type(obj).__name__}")
-    for k in keys:
-        if k not in obj:
-            raise ScenarioError(f"{where}: missing key {k!r}")
-
-
-def _rows(value: object, width: int, where: str, what: str) -> None:
-    try:
-        arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        arr = None
-    if arr is None or arr.ndim != 2 or arr.shape[1] != width or not np.isfinite(arr).all():
-        raise ScenarioError(f"{where}: not a list of {what} rows")
-
-
-def _check_plan(plan: object, where: str) -> None:
-    _need(plan, _PLAN_KEYS, where)
-    if not isinstance(plan["uavs"], list) or not plan["uavs"]:
-        raise ScenarioError(f"{where}.uavs: expected a non-empty list")
-    for k, u in enumerate(plan["uavs"]):
-        w = f"{where}.uavs[{k}]"
-        _need(u, _PLAN_UAV_KEYS, w)
-        for key in ("waypoints_km", "smoothed_km"):
-            if u[key]:
-                _rows(u[key], 2, f"{w}.{key}", "[x_km, y_km]")
-
-
 def check_output(data: object, source: str = "input") -> dict:
-    """Check that ``data`` is a uavplan result or mission; return it unchanged.
+    """Check, once, that ``data`` is a uavplan result or mission; return it unchanged.
+
+    The file's fields are validated with the types and ranges the readers rely on, its
+    ``scenario_data`` like a scenario file, and the UAVs and threats it names against that
+    scenario.
 
     Raises
     ------
@@ -95,32 +201,33 @@ def check_output(data: object, source: str = "input") -> dict:
         raise ScenarioError(f"{source}: not a uavplan result or mission (not a JSON object)")
     fmt = data.get("format")
     if fmt not in (RESULT_FORMAT, MISSION_FORMAT):
-        got = "missing" if fmt is None else repr(fmt)
+        got = "missing" if fmt is None else repr(fmt)[:40]
         raise ScenarioError(
             f"{source}: not a uavplan result or mission (format is {got}; expected "
             f"{RESULT_FORMAT!r} or {MISSION_FORMAT!r})"
         )
     if "scenario_data" not in data:
         raise ScenarioError(f"{source}: missing key 'scenario_data'")
-    parse_scenario(data["scenario_data"], f"{source}: scenario_data")
-    if fmt == RESULT_FORMAT:
-        _check_plan(data, source)
-        return data
-    _need(data, _MISSION_KEYS, source)
-    for key in _MISSION_KEYS[1:]:
-        if not isinstance(data[key], list):
-            raise ScenarioError(f"{source}.{key}: expected a list")
-    if not data["plans"]:
-        raise ScenarioError(f"{source}.plans: expected at least the pre-plan")
-    for k, plan in enumerate(data["plans"]):
-        _check_plan(plan, f"{source}.plans[{k}]")
-    for k, u in enumerate(data["uavs"]):
-        _need(u, _MISSION_UAV_KEYS, f"{source}.uavs[{k}]")
-        _rows(u["track"], 4, f"{source}.uavs[{k}].track", "[t_s, x_km, y_km, speed_mps]")
-    for k, e in enumerate(data["events"]):
-        _need(e, _EVENT_KEYS, f"{source}.events[{k}]")
-    for k, t in enumerate(data["threats"]):
-        _need(t, _THREAT_KEYS, f"{source}.threats[{k}]")
+    sc = parse_scenario(data["scenario_data"], f"{source}: scenario_data")
+    model = _Result if fmt == RESULT_FORMAT else _Mission
+    try:
+        checked = model.model_validate(data)
+    except ValidationError as err:
+        raise ScenarioError(f"{source}: {describe_error(err)}") from None
+    ids = {u.id for u in sc.uavs}
+    plans = [checked] if fmt == RESULT_FORMAT else checked.plans
+    for k, plan in enumerate(plans):
+        stray = [u.id for u in plan.uavs if u.id not in ids]
+        if stray:
+            where = "uavs" if fmt == RESULT_FORMAT else f"plans[{k}].uavs"
+            raise ScenarioError(f"{source}: {where}: UAV {stray[0]!r} is not in scenario_data")
+    if fmt == MISSION_FORMAT:
+        if sorted(u.id for u in checked.uavs) != sorted(ids):
+            raise ScenarioError(f"{source}: uavs: the UAVs differ from scenario_data's")
+        n = len(sc.all_threats())
+        if any(t.index >= n for t in checked.threats) or any(
+                e.threat is not None and e.threat >= n for e in checked.events):
+            raise ScenarioError(f"{source}: a threat number is beyond the scenario's {n}")
     return data
 
 

@@ -302,7 +302,7 @@ def _key(part) -> str:
     return text if text.isprintable() and text.strip() == text and text else json.dumps(text)
 
 
-def _describe(err: ValidationError) -> str:
+def describe_error(err: ValidationError) -> str:
     """One line for the first error: where (as a path of keys), what, and the value."""
     e = err.errors()[0]
     loc = ".".join(_key(p) for p in e["loc"]).replace(".[", "[")
@@ -325,7 +325,7 @@ def parse_scenario(data: object, source: str = "scenario") -> Scenario:
     try:
         return Scenario.model_validate(data)
     except ValidationError as err:
-        raise ScenarioError(f"{source}: {_describe(err)}") from None
+        raise ScenarioError(f"{source}: {describe_error(err)}") from None
 
 
 def read_tree(path: str | Path) -> object:

@@ -83,9 +83,9 @@ from .scenario import (
     Scenario,
     ScenarioError,
     Simulation,
-    _describe,
     _Model,
     builtin_scenario,
+    describe_error,
     load_scenario,
     parse_scenario,
     read_tree,
@@ -376,7 +376,7 @@ def _axis(key: str, raw: object, bases: dict[str, _Model], source: str) -> Axis:
         try:
             values.append(_check_value(model, bases[section], name, v))
         except ValidationError as err:
-            raise ScenarioError(f"{where}[{k}]" + _describe(err)[len(name):]) from None
+            raise ScenarioError(f"{where}[{k}]" + describe_error(err)[len(name):]) from None
     if len({json.dumps(v) for v in values}) < len(values):
         raise ScenarioError(f"{where}: values repeat")
     kinds = {type(v) for v in values if v is not None}
@@ -396,7 +396,7 @@ def parse_sweep(data: object, source: str = "sweep", base_dir: str | Path = ".")
     try:
         spec = SweepFile.model_validate(data)
     except ValidationError as err:
-        raise ScenarioError(f"{source}: {_describe(err)}") from None
+        raise ScenarioError(f"{source}: {describe_error(err)}") from None
     scenario = None
     if spec.scenario is not None:
         path = Path(base_dir) / spec.scenario

@@ -1,0 +1,112 @@
+"""Fuzzed result and mission files for plot, export and report.
+
+Valid files with fields replaced by wrong types, out-of-range numbers or random trees,
+or deleted. Each must be refused by uavplan's own one-line error (ScenarioError) or
+be read and turned into exports, report rows and figures without any other exception.
+"""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+from test_fuzz_scenario import leaves, trees
+
+from uavplan import export, plotting
+from uavplan.mission import simulate
+from uavplan.planning import plan_team
+from uavplan.report import check_output, uav_rows
+from uavplan.scenario import ScenarioError, parse_scenario
+
+SMALL = {
+    "name": "fuzz-out",
+    "region": {"width_km": 10, "height_km": 10, "spacing_km": 1.0},
+    "threats": [{"center_km": [5, 5], "radius_km": 2, "grade": 2}],
+    "popup_threats": [{"center_km": [3, 7], "radius_km": 1, "grade": 1, "appears_at_s": 2}],
+    "uavs": [
+        {"id": "A", "start_km": [1, 1], "target_km": [9, 9], "speed_mps": [200, 300]},
+        {"id": "B", "start_km": [9, 1], "target_km": [1, 9], "speed_mps": [200, 300]},
+    ],
+    "planner": {"ants": 5, "iterations": 4},
+    "simulation": {"sensor_range_km": 3},
+}
+
+
+@pytest.fixture(scope="module")
+def files():
+    sc = parse_scenario(SMALL, "fuzz-out")
+    result = json.loads(json.dumps(plan_team(sc).to_dict()))
+    mission = json.loads(json.dumps(simulate(sc).to_dict()))
+    return {"result": result, "mission": mission}
+
+
+def _paths(node, prefix=(), depth=0):
+    yield prefix
+    if depth > 6:
+        return
+    if isinstance(node, dict):
+        for k, v in node.items():
+            yield from _paths(v, (*prefix, k), depth + 1)
+    elif isinstance(node, list):
+        for k, v in list(enumerate(node))[:3]:
+            yield from _paths(v, (*prefix, k), depth + 1)
+
+
+@st.composite
+def mutation(draw, data):
+    data = json.loads(json.dumps(data))
+    paths = [p for p in _paths(data) if p]
+    for _ in range(draw(st.integers(1, 2))):
+        path = draw(st.sampled_from(paths))
+        parent = data
+        try:
+            for key in path[:-1]:
+                parent = parent[key]
+            if draw(st.booleans()):
+                parent[path[-1]] = draw(st.one_of(leaves, trees))
+            else:
+                del parent[path[-1]]
+        except (KeyError, IndexError, TypeError):
+            pass
+    return data
+
+
+def _use(data, figures: bool) -> None:
+    try:
+        check_output(data, "f.json")
+    except ScenarioError as e:
+        assert "\n" not in str(e) and str(e).startswith("f.json")
+        return
+    try:
+        for fmt in ("geojson", "csv", "wpl", "qgc-plan"):
+            export.export_files(data, fmt, "out")
+        uav_rows(data)
+        if figures:
+            for fig in plotting.figures(data).values():
+                plotting.render(fig)
+    except ScenarioError as e:
+        assert "\n" not in str(e)
+
+
+CHEAP = settings(max_examples=400, deadline=None,
+                 suppress_health_check=[HealthCheck.function_scoped_fixture,
+                                        HealthCheck.too_slow])
+DRAWN = settings(max_examples=25, deadline=None,
+                 suppress_health_check=[HealthCheck.function_scoped_fixture,
+                                        HealthCheck.too_slow])
+
+
+@pytest.mark.parametrize("kind", ["result", "mission"])
+@CHEAP
+@given(data=st.data())
+def test_fuzzed_files_are_exported_or_refused(files, kind, data):
+    _use(data.draw(mutation(files[kind])), figures=False)
+
+
+@pytest.mark.parametrize("kind", ["result", "mission"])
+@DRAWN
+@given(data=st.data())
+def test_fuzzed_files_are_drawn_or_refused(files, kind, data):
+    _use(data.draw(mutation(files[kind])), figures=True)
