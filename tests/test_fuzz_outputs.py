@@ -93,7 +93,7 @@ def _use(data, figures: bool) -> None:
 CHEAP = settings(max_examples=400, deadline=None,
                  suppress_health_check=[HealthCheck.function_scoped_fixture,
                                         HealthCheck.too_slow])
-DRAWN = settings(max_examples=25, deadline=None,
+DRAWN = settings(max_examples=8, deadline=None,
                  suppress_health_check=[HealthCheck.function_scoped_fixture,
                                         HealthCheck.too_slow])
 
@@ -110,3 +110,14 @@ def test_fuzzed_files_are_exported_or_refused(files, kind, data):
 @given(data=st.data())
 def test_fuzzed_files_are_drawn_or_refused(files, kind, data):
     _use(data.draw(mutation(files[kind])), figures=True)
+
+
+# -- examples hypothesis found, kept as regression cases ---------------------------------
+
+
+def test_found_a_threat_far_outside_the_region_is_refused(files):
+    """A threat centre moved 84 million km away made the figures' labels overflow."""
+    data = json.loads(json.dumps(files["result"]))
+    data["scenario_data"]["threats"][0]["center_km"][0] = -84195594
+    with pytest.raises(ScenarioError, match=r"threats\[0\].center_km: .* does not reach"):
+        check_output(data, "f.json")

@@ -134,3 +134,17 @@ def test_cli_plan_on_fuzzed_files(tmp_path, data, as_json):
         assert not out.exists()
     else:
         assert json.loads(out.read_text())["format"] == "uavplan-result/1"
+
+
+# -- examples hypothesis found, kept as regression cases ---------------------------------
+
+
+def test_found_an_unknown_key_with_a_newline_stays_on_one_line():
+    data = json.loads(json.dumps(VALID))
+    data["uavs"][0]["\n"] = 0
+    try:
+        parse_scenario(data, "fuzz.yaml")
+    except ScenarioError as e:
+        assert str(e) == 'fuzz.yaml: uavs[0]."\\n": unknown key'
+    else:
+        raise AssertionError("an unknown key must be refused")

@@ -98,8 +98,8 @@ class Threat(_Model):
     """A circular threat: centre, radius and grade (Eq. 2's weight)."""
 
     center_km: Point
-    radius_km: PositiveFloat
-    grade: PositiveFloat = 1.0
+    radius_km: float = Field(gt=0, le=1e5)
+    grade: float = Field(1.0, gt=0, le=1e6)
 
 
 class PopupThreat(Threat):
@@ -251,6 +251,16 @@ class Scenario(_Model):
                     raise ValueError(
                         f"uavs[{k}].{field}: {[x, y]} is outside the region "
                         f"[0, {self.region.width_km}] x [0, {self.region.height_km}]"
+                    )
+        w, h = self.region.width_km, self.region.height_km
+        for name, group in (("threats", self.threats), ("popup_threats", self.popup_threats)):
+            for k, t in enumerate(group):
+                x, y = t.center_km
+                gap = math.hypot(max(0.0, -x, x - w), max(0.0, -y, y - h))
+                if gap > t.radius_km:
+                    raise ValueError(
+                        f"{name}[{k}].center_km: {[x, y]} with radius_km {t.radius_km:g} "
+                        f"does not reach the region [0, {w:g}] x [0, {h:g}]"
                     )
         gib = self.planner_memory_gib()
         if gib > MAX_PLANNER_GIB:
