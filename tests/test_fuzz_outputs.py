@@ -121,3 +121,11 @@ def test_found_a_threat_far_outside_the_region_is_refused(files):
     data["scenario_data"]["threats"][0]["center_km"][0] = -84195594
     with pytest.raises(ScenarioError, match=r"threats\[0\].center_km: .* does not reach"):
         check_output(data, "f.json")
+
+
+def test_found_a_flown_length_beyond_the_drawn_path_is_refused(files):
+    """A flown_length_km of 1.5 million km asked the CSV export for billions of rows."""
+    data = json.loads(json.dumps(files["result"]))
+    data["uavs"][0]["flown_length_km"] = 1.5e6
+    with pytest.raises(ScenarioError, match=r"uavs\[0\].flown_length_km: .* longer than"):
+        check_output(data, "f.json")

@@ -180,6 +180,13 @@ class _Mission(_Read):
     min_separation_km: NonNeg | None = None
 
 
+def _drawn_km(u: _PlanUav) -> float:
+    """How long a UAV's file says it flies: its smoothed path plus any holding loops."""
+    pts = np.asarray(u.smoothed_km or u.waypoints_km or [(0.0, 0.0)], dtype=float)
+    loops = 2 * math.pi * u.hold.radius_km * u.hold.loops if u.hold else 0.0
+    return float(np.hypot(*np.diff(pts, axis=0).T).sum()) + loops
+
+
 def load_output(path: str | Path) -> dict:
     """Read and check a result or mission file; :class:`ScenarioError` if it is neither."""
     return check_output(read_tree(path), str(path))
@@ -217,10 +224,15 @@ def check_output(data: object, source: str = "input") -> dict:
     ids = {u.id for u in sc.uavs}
     plans = [checked] if fmt == RESULT_FORMAT else checked.plans
     for k, plan in enumerate(plans):
+        where = "uavs" if fmt == RESULT_FORMAT else f"plans[{k}].uavs"
         stray = [u.id for u in plan.uavs if u.id not in ids]
         if stray:
-            where = "uavs" if fmt == RESULT_FORMAT else f"plans[{k}].uavs"
             raise ScenarioError(f"{source}: {where}: UAV {stray[0]!r} is not in scenario_data")
+        for j, u in enumerate(plan.uavs):
+            if u.flown_length_km is not None and u.flown_length_km > _drawn_km(u) * 1.01 + 0.1:
+                raise ScenarioError(
+                    f"{source}: {where}[{j}].flown_length_km: {u.flown_length_km:g} is longer "
+                    f"than its smoothed_km and holding loops ({_drawn_km(u):.3f} km)")
     if fmt == MISSION_FORMAT:
         if sorted(u.id for u in checked.uavs) != sorted(ids):
             raise ScenarioError(f"{source}: uavs: the UAVs differ from scenario_data's")

@@ -209,8 +209,8 @@ class Simulation(_Model):
     times the pre-planned ETA plus ten minutes.
     """
 
-    dt_s: PositiveFloat = 1.0
-    sensor_range_km: float = Field(5.0, ge=0)
+    dt_s: float = Field(1.0, ge=0.01, le=3600)
+    sensor_range_km: float = Field(5.0, ge=0, le=1e5)
     replan_interval_s: float = Field(5.0, ge=0)
     max_time_s: PositiveFloat | None = None
 
