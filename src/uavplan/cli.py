@@ -605,7 +605,7 @@ def print_bench(result, console: Console = out) -> None:
             _fmt(r["peak_rss_mb"], ".0f"),
         )
     # wide enough for every column, on a narrow terminal too (a pipe counts as 80 wide)
-    wide = Console(file=console.file, width=max(console.width, 172), highlight=False,
+    wide = Console(file=console.file, width=max(console.width, 180), highlight=False,
                    force_terminal=console.is_terminal, color_system=console.color_system)
     wide.print(table)
     for note in result.notes:

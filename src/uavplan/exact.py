@@ -118,16 +118,24 @@ def prioritized(mesh, starts, heads, targets, turn: int) -> list[np.ndarray]:
     """Plan UAVs optimally one after another, each avoiding the nodes of those before it.
 
     The nodes of already-planned UAVs are forbidden, except common starts and common
-    targets. A UAV that cannot reach its target that way gets its unconstrained optimum
-    (and the shared nodes are reported as conflicts).
+    targets; so are the starts and targets of the UAVs still to come, which they cannot
+    avoid. A UAV that cannot reach its target that way gets its best path without the
+    second rule, or else its unconstrained optimum (the shared nodes are then reported as
+    conflicts).
     """
     blocked = np.zeros(mesh.n_nodes, dtype=np.bool_)
+    ends = np.zeros(mesh.n_nodes, dtype=np.bool_)
+    ends[np.asarray(starts, dtype=np.int64)] = True
+    ends[np.asarray(targets, dtype=np.int64)] = True
     paths: list[np.ndarray] = [np.empty(0, dtype=np.int64)] * len(starts)
     for i in priority_order(mesh, starts, targets):
-        mask = blocked.copy()
-        mask[int(starts[i])] = False
-        mask[int(targets[i])] = False
-        path = optimal_path(mesh, starts[i], heads[i], targets[i], turn, mask)
+        path = np.empty(0, dtype=np.int64)
+        for mask in (blocked | ends, blocked.copy()):
+            mask[int(starts[i])] = False
+            mask[int(targets[i])] = False
+            path = optimal_path(mesh, starts[i], heads[i], targets[i], turn, mask)
+            if len(path):
+                break
         if len(path) == 0:
             path = optimal_path(mesh, starts[i], heads[i], targets[i], turn)
         paths[i] = path

@@ -15,6 +15,7 @@ import numpy as np
 from . import exact
 from .aco import AntColonies
 from .aco import _kernels as K
+from .aco.colony import threads_for
 from .coordination import Option, decide, shared_nodes, team_conflicts
 from .mesh import Mesh, turn_steps
 from .results import Candidate, TeamPlan, UavPlan
@@ -107,7 +108,8 @@ def _node_paths(scenario, mesh, uavs, deps, targets, algorithm, seed, colonies, 
     if colonies.heuristic == "cost-to-go":
         blocked = np.zeros(mesh.n_nodes, dtype=np.bool_)
         # a node's cost-to-go, the same whatever the heading (a view, not 8 copies)
-        h = K.node_cost_to_go_many(mesh.neighbor, mesh.cost, uniq.astype(np.int64), blocked)
+        with threads_for(len(uniq) * mesh.n_nodes):
+            h = K.node_cost_to_go_many(mesh.neighbor, mesh.cost, uniq.astype(np.int64), blocked)
         ctg = np.broadcast_to(h[:, :, None], (*h.shape, 8))
     # start == target after snapping: nothing to search
     trivial = starts == targets

@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import time
+from contextlib import contextmanager
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 from . import _kernels as K
@@ -27,6 +29,25 @@ class ColonyResult:
     convergence: list[float]  # best cost after each iteration
     dead_ants: int
     iterations: int
+
+
+#: Below this many ant steps per iteration (colonies x ants x step cap) the colonies run
+#: on one thread: waking the thread pool would cost more than it saves.
+PARALLEL_WORK = 100_000
+
+
+@contextmanager
+def threads_for(work: int):
+    """Use one numba thread for small kernels, all of them otherwise."""
+    if work >= PARALLEL_WORK or numba.get_num_threads() == 1:
+        yield
+        return
+    before = numba.get_num_threads()
+    numba.set_num_threads(1)
+    try:
+        yield
+    finally:
+        numba.set_num_threads(before)
 
 
 def step_cap(nx: int, ny: int, shortest_steps: int = 0) -> int:
@@ -170,29 +191,30 @@ class AntColonies:
         done = 0
         # ants walk in batches of about 200k steps so that a deadline is seen in time
         batch = max(1, min(m, 200_000 // max(1, n_col * max_steps)))
-        for it in range(self.iterations):
-            if deadline is not None and it > 0 and time.perf_counter() > deadline:
-                timed_out = True
-                break
-            total = tp.sum(axis=0, dtype=np.float64)
-            draws = rng.random((n_col, m, max_steps), dtype=np.float32)
-            for a0 in range(0, m, batch):
-                a1 = min(m, a0 + batch)
-                K.colony_iteration(
-                    mesh.neighbor, mesh.cost, mesh.nx, mesh.spacing_km, starts, heads, targets,
-                    heur, ctg, ctg_slot, eps, te, tp, total, n_col, self.alpha, self.beta,
-                    turn, draws, visited, it * m, paths, lens, costs, cand_paths, cand_lens,
-                    cand_costs, self.rho, self.q, self.tau_min, self.tau_max, rule,
-                    self.max_min, a0, a1, a1 == m,
-                )
-                if a1 < m and deadline is not None and time.perf_counter() > deadline:
+        with threads_for(n_col * m * max_steps):
+            for it in range(self.iterations):
+                if deadline is not None and it > 0 and time.perf_counter() > deadline:
                     timed_out = True
                     break
-            dead += np.count_nonzero(~np.isfinite(costs[:, :a1]), axis=1)
-            convergence[it] = cand_costs[:, 0]
-            done = it + 1
-            if timed_out:
-                break
+                total = tp.sum(axis=0, dtype=np.float64)
+                draws = rng.random((n_col, m, max_steps), dtype=np.float32)
+                for a0 in range(0, m, batch):
+                    a1 = min(m, a0 + batch)
+                    K.colony_iteration(
+                        mesh.neighbor, mesh.cost, mesh.nx, mesh.spacing_km, starts, heads, targets,
+                        heur, ctg, ctg_slot, eps, te, tp, total, n_col, self.alpha, self.beta,
+                        turn, draws, visited, it * m, paths, lens, costs, cand_paths, cand_lens,
+                        cand_costs, self.rho, self.q, self.tau_min, self.tau_max, rule,
+                        self.max_min, a0, a1, a1 == m,
+                    )
+                    if a1 < m and deadline is not None and time.perf_counter() > deadline:
+                        timed_out = True
+                        break
+                dead += np.count_nonzero(~np.isfinite(costs[:, :a1]), axis=1)
+                convergence[it] = cand_costs[:, 0]
+                done = it + 1
+                if timed_out:
+                    break
         results = []
         for c in range(n_col):
             ok = np.isfinite(cand_costs[c])
