@@ -53,7 +53,7 @@ def run(runs: int) -> dict:
 
 
 def show(res: dict) -> None:
-    con = Console()
+    con = Console(width=150)
     t = Table(title=f"paper mission, {res['runs']} seeds (python benchmarks/bench_mission.py)")
     cols = ["", "replan ms median", "replan ms max", "mission s median", "arrival spread s max",
             "closest approach km", "threat flown median", "final plan cost median"]

@@ -255,8 +255,11 @@ def demo(
         Path, typer.Option("--out", "-o", help="Folder for the demo's files (replaced).")
     ] = Path("uavplan-demo"),
 ) -> None:
-    """Fly the paper's three-UAV mission (pre-plan, two pop-ups, replanning, arrival) and
-    write its mission.json and HTML report."""
+    """Fly the paper's three-UAV mission; write its mission.json and HTML report.
+
+    The pre-plan, two pop-up threats met in flight, coordinated replanning and the
+    simultaneous arrival, with no arguments.
+    """
     from .report import write_report
     from .scenario import builtin_scenario
 
