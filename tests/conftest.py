@@ -65,3 +65,34 @@ def cost_to_go_tables(mesh, targets, turn):
     ctg = np.stack([K.cost_to_go(mesh.neighbor, mesh.cost, int(t), turn, blocked)
                     for t in uniq]).astype(np.float32)
     return ctg, slot.astype(np.int64)
+
+
+# -- result and mission files (see samples.py) --------------------------------------------
+
+
+@pytest.fixture
+def result_data():
+    from samples import real_result
+
+    return real_result()
+
+
+@pytest.fixture
+def mission_data():
+    from samples import real_mission
+
+    return real_mission()
+
+
+@pytest.fixture
+def hand_mission_data():
+    from samples import hand_made_mission
+
+    return hand_made_mission()
+
+
+@pytest.fixture(scope="module")
+def files(tmp_path_factory):
+    from samples import write_inputs
+
+    return write_inputs(tmp_path_factory.mktemp("inputs"))

@@ -11,7 +11,6 @@ import numpy as np
 import pymap3d
 import pytest
 from pymavlink import mavwp
-from test_report import hand_made_mission, real_mission, real_result, write_inputs
 from typer.testing import CliRunner
 
 from uavplan import export
@@ -21,27 +20,6 @@ from uavplan.scenario import Origin, ScenarioError
 from uavplan.smoothing import merge_collinear
 
 runner = CliRunner()
-
-
-@pytest.fixture
-def result_data():
-    return real_result()
-
-
-@pytest.fixture
-def mission_data():
-    return real_mission()
-
-
-@pytest.fixture(scope="module")
-def files(tmp_path_factory):
-    return write_inputs(tmp_path_factory.mktemp("inputs"))
-
-
-@pytest.fixture
-def hand_mission_data():
-    return hand_made_mission()
-
 
 def _enu_km(lat, lon, alt, origin: Origin) -> np.ndarray:
     e, n, _ = pymap3d.geodetic2enu(np.asarray(lat), np.asarray(lon), np.asarray(alt),

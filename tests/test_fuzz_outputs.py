@@ -7,39 +7,23 @@ be read and turned into exports, report rows and figures without any other excep
 
 from __future__ import annotations
 
+import copy
 import json
 
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from samples import real_mission, real_result
 from test_fuzz_scenario import leaves, trees
 
 from uavplan import export, plotting
-from uavplan.mission import simulate
-from uavplan.planning import plan_team
 from uavplan.report import check_output, uav_rows
-from uavplan.scenario import ScenarioError, parse_scenario
-
-SMALL = {
-    "name": "fuzz-out",
-    "region": {"width_km": 10, "height_km": 10, "spacing_km": 1.0},
-    "threats": [{"center_km": [5, 5], "radius_km": 2, "grade": 2}],
-    "popup_threats": [{"center_km": [3, 7], "radius_km": 1, "grade": 1, "appears_at_s": 2}],
-    "uavs": [
-        {"id": "A", "start_km": [1, 1], "target_km": [9, 9], "speed_mps": [200, 300]},
-        {"id": "B", "start_km": [9, 1], "target_km": [1, 9], "speed_mps": [200, 300]},
-    ],
-    "planner": {"ants": 5, "iterations": 4},
-    "simulation": {"sensor_range_km": 3},
-}
+from uavplan.scenario import ScenarioError
 
 
 @pytest.fixture(scope="module")
 def files():
-    sc = parse_scenario(SMALL, "fuzz-out")
-    result = json.loads(json.dumps(plan_team(sc).to_dict()))
-    mission = json.loads(json.dumps(simulate(sc).to_dict()))
-    return {"result": result, "mission": mission}
+    return {"result": real_result(), "mission": real_mission()}
 
 
 def _paths(node, prefix=(), depth=0):
@@ -56,7 +40,7 @@ def _paths(node, prefix=(), depth=0):
 
 @st.composite
 def mutation(draw, data):
-    data = json.loads(json.dumps(data))
+    data = copy.deepcopy(data)
     paths = [p for p in _paths(data) if p]
     for _ in range(draw(st.integers(1, 2))):
         path = draw(st.sampled_from(paths))

@@ -10,7 +10,7 @@ import pytest
 from matplotlib.colors import to_hex
 from PIL import Image
 from rich.console import Console
-from test_report import hand_made_mission, real_mission, real_result, write_inputs
+from samples import real_mission
 from typer.testing import CliRunner
 
 from uavplan import cli, plotting
@@ -18,25 +18,6 @@ from uavplan.cli import app
 
 runner = CliRunner()
 
-
-@pytest.fixture
-def result_data():
-    return real_result()
-
-
-@pytest.fixture
-def mission_data():
-    return real_mission()
-
-
-@pytest.fixture(scope="module")
-def files(tmp_path_factory):
-    return write_inputs(tmp_path_factory.mktemp("inputs"))
-
-
-@pytest.fixture
-def hand_mission_data():
-    return hand_made_mission()
 MAPS = ("battlefield", "popups", "replanned", "flown")
 
 

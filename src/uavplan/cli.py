@@ -140,6 +140,7 @@ Force = Annotated[bool, typer.Option("--force", help="Replace an existing output
 TimeLimit = Annotated[
     float | None, typer.Option("--time-limit", help="Planning deadline in seconds.")
 ]
+Quiet = Annotated[bool, typer.Option("--quiet", "-q", help="Print nothing, no progress bar.")]
 
 
 @app.command()
@@ -154,7 +155,7 @@ def plan(
     time_limit: TimeLimit = None,
     threads: Threads = None,
     force: Force = False,
-    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="Print nothing.")] = False,
+    quiet: Quiet = False,
 ) -> None:
     """Plan the team once (pre-planning) and write SPEC §9's result.json."""
     from .planning import plan_team
@@ -231,12 +232,13 @@ def simulate(
     ),
     seed: Seed = None,
     algorithm: Algorithm = None,
+    time_limit: TimeLimit = None,
     threads: Threads = None,
     force: Force = False,
-    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="Print nothing.")] = False,
+    quiet: Quiet = False,
 ) -> None:
     """Fly the mission: pre-plan, sense pop-ups, replan, arrive; write DIR/mission.json."""
-    sc = _with_planner(_load(scenario), seed=seed, algorithm=algorithm)
+    sc = _with_planner(_load(scenario), seed=seed, algorithm=algorithm, time_limit_s=time_limit)
     if out_dir.exists() and not out_dir.is_dir():
         raise UsageError(f"--out: {out_dir} is not a folder")
     if not out_dir.parent.exists():
@@ -272,7 +274,6 @@ def demo(
     out.print(f"wrote {report}  (open it in a browser)")
 
 
-Quiet = Annotated[bool, typer.Option("--quiet", "-q", help="Print nothing, no progress bar.")]
 Frames = Annotated[int | None, typer.Option("--frames", help="Animation frames (default 120).")]
 Fps = Annotated[int | None, typer.Option("--fps", help="Animation frames per second (default 12).")]
 
