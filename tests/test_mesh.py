@@ -8,7 +8,7 @@ import naive
 import numpy as np
 import pytest
 
-from uavplan.mesh import DIRS, Mesh
+from uavplan.mesh import DIRS, MARGIN_SHARE, Mesh
 from uavplan.threats import ThreatDisc
 
 F = 0.75  # threat_weight
@@ -136,8 +136,9 @@ def test_keep_out_term_is_added_to_edges_inside_a_threat_only():
 
 
 def test_keep_out_margin_covers_the_corner_the_smoother_cuts():
-    """An edge that passes just outside a threat, within the fillet's corner cut, pays the
-    keep-out term; without the margin it does not, and its Eq. 2 cost is zero either way."""
+    """An edge that passes just outside a threat, within the fillet's corner cut, pays a
+    hundredth of the keep-out term; without the margin it pays nothing, and its Eq. 2 cost
+    is zero either way. An edge inside the threat pays it whole."""
     from uavplan.threats import ThreatDisc as Disc
 
     margin = 0.5 * (1.0 / np.cos(np.radians(22.5)) - 1.0)
@@ -147,6 +148,9 @@ def test_keep_out_margin_covers_the_corner_the_smoother_cuts():
     east = 0
     n = with_margin.node_at(4.0, 3.0)  # (4, 3) -> (5, 3): 2.0025 km from the centre at best
     assert with_margin.threat_cost[n, east] == without.threat_cost[n, east] == 0.0
-    assert with_margin.keep_out[n, east] and not without.keep_out[n, east]
-    assert with_margin.cost[n, east] == pytest.approx(0.25 + 100.0)
+    assert with_margin.penalty[n, east] == pytest.approx(100.0 * MARGIN_SHARE)
+    assert without.penalty[n, east] == 0.0
+    assert with_margin.cost[n, east] == pytest.approx(0.25 + 100.0 * MARGIN_SHARE)
     assert without.cost[n, east] == pytest.approx(0.25)
+    inside = with_margin.node_at(5.0, 4.0)  # (5, 4) -> (6, 4) runs inside the threat
+    assert with_margin.penalty[inside, east] == pytest.approx(100.0)

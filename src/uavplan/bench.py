@@ -302,7 +302,7 @@ def run_peer(scenario: Scenario, seed: int, aco_class=None) -> Run:
     finally:
         random.setstate(state)
     decision = decide(
-        [[Option(c.nodes, c.planning_cost(mesh.keep_out_per_km), c.trajectory.length_km)
+        [[Option(c.nodes, c.planning_cost, c.trajectory.length_km)
           for c in cs] for cs in cands],
         [tuple(u.speed_mps) for u in scenario.uavs],
         [u.min_turn_radius_km for u in scenario.uavs],

@@ -18,6 +18,10 @@ DIRS = np.array([[1, 0], [1, 1], [0, 1], [-1, 1], [-1, 0], [-1, -1], [0, -1], [1
 _DIR_OF = np.array([5, 6, 7, 4, -1, 0, 3, 2, 1])
 
 
+#: The keep-out term within the margin of a threat, as a share of the term inside one.
+MARGIN_SHARE = 0.01
+
+
 def turn_steps(max_turn_deg: int) -> int:
     """The largest heading change allowed, in 45-degree steps (1 to 4)."""
     return int(max_turn_deg) // 45
@@ -36,11 +40,11 @@ class Mesh:
 
     ``neighbor[n, d]`` is the node one step in direction ``d`` from ``n`` (-1 outside the
     region); ``cost[n, d]`` is the planning cost of that edge (``inf`` where there is
-    none): Eq. 3's ``J`` from its parts ``threat_cost`` and ``step_km``, plus
-    ``keep_out_per_km * step_km`` where ``keep_out`` is set: the edge samples a point
-    inside a threat or within ``keep_out_margin_km`` of one. The
-    arrays are updated in place when a threat is added or changed, so planners holding
-    them see the change.
+    none): Eq. 3's ``J`` from its parts ``threat_cost`` and ``step_km``, plus ``penalty``,
+    the keep-out term: ``keep_out_per_km * step_km`` on an edge that samples a point
+    inside a threat, a hundredth of that on one that only comes within
+    ``keep_out_margin_km`` of one. The arrays are updated in place when a threat is added
+    or changed, so planners holding them see the change.
     """
 
     def __init__(
@@ -76,7 +80,7 @@ class Mesh:
         self._near = np.zeros((self.n_nodes, 8), dtype=np.int32)
         self.threat_cost = np.empty((self.n_nodes, 8))
         self.cost = np.empty((self.n_nodes, 8))
-        self.keep_out = np.zeros((self.n_nodes, 8), dtype=bool)
+        self.penalty = np.zeros((self.n_nodes, 8))
         for t in self.threats:
             self._accumulate(t, self._reach(t))
         self._refresh(n)
@@ -157,9 +161,11 @@ class Mesh:
         f = self.threat_weight
         tc = self.step_km * self._threat_sum[nodes]
         self.threat_cost[nodes] = np.where(self._valid[nodes], tc, np.inf)
-        self.keep_out[nodes] = self._near[nodes] > 0
-        total = f * tc + (1.0 - f) * self.step_km
-        total = total + self.keep_out_per_km * self.step_km * self.keep_out[nodes]
+        inside = self._threat_sum[nodes] > 0.0
+        near = self._near[nodes] > 0
+        rate = np.where(inside, 1.0, np.where(near, MARGIN_SHARE, 0.0)) * self.keep_out_per_km
+        self.penalty[nodes] = rate * self.step_km
+        total = f * tc + (1.0 - f) * self.step_km + self.penalty[nodes]
         self.cost[nodes] = np.where(self._valid[nodes], total, np.inf)
 
     def set_threat(self, index: int | None, threat: ThreatDisc) -> np.ndarray:

@@ -17,7 +17,7 @@ from .aco import AntColonies
 from .aco import _kernels as K
 from .aco.colony import threads_for
 from .coordination import Option, decide, shared_nodes, team_conflicts
-from .mesh import Mesh, turn_steps
+from .mesh import MARGIN_SHARE, Mesh, turn_steps
 from .results import Candidate, TeamPlan, UavPlan
 from .scenario import Scenario, Uav
 from .smoothing import smooth_path
@@ -57,7 +57,8 @@ def make_candidate(
     edge_threat = mesh.threat_cost[nodes[:-1], dirs]
     threat = float(edge_threat.sum())
     length = float(mesh.step_km[dirs].sum())
-    inside = float(mesh.step_km[dirs][mesh.keep_out[nodes[:-1], dirs]].sum())
+    inside = float(mesh.step_km[dirs][edge_threat > 0].sum())
+    penalty = float(mesh.penalty[nodes[:-1], dirs].sum())
     head = [np.asarray(q, dtype=float) for q in prefix_km]
     if head and np.all(np.abs(head[-1] - node_pts[0]) <= 1e-9):
         head.pop()
@@ -72,7 +73,10 @@ def make_candidate(
         leg_len = np.hypot(*(q - p).T)
         threat += float(leg_threat.sum())
         length += float(leg_len.sum())
-        inside += float(leg_len[segment_near(p, q, mesh.threats, mesh.keep_out_margin_km)].sum())
+        inside += float(leg_len[leg_threat > 0].sum())
+        near = segment_near(p, q, mesh.threats, mesh.keep_out_margin_km)
+        rate = np.where(leg_threat > 0, 1.0, np.where(near, MARGIN_SHARE, 0.0))
+        penalty += float((rate * leg_len).sum()) * mesh.keep_out_per_km
     pts = np.array(pts)
     f = mesh.threat_weight
     return Candidate(
@@ -83,6 +87,7 @@ def make_candidate(
         threat=threat,
         trajectory=smooth_path(pts, min_radius_km),
         inside_km=inside,
+        penalty=penalty,
     )
 
 
@@ -203,7 +208,7 @@ def plan_team(
 
     def decide_now():
         return decide(
-            [[Option(c.nodes, c.planning_cost(mesh.keep_out_per_km), c.trajectory.length_km)
+            [[Option(c.nodes, c.planning_cost, c.trajectory.length_km)
               for c in cs] for cs in cands],
             [tuple(u.speed_mps) for u in uavs],
             [u.min_turn_radius_km for u in uavs],
@@ -216,10 +221,19 @@ def plan_team(
             seeds=seeds,
         )
 
-    decision = decide_now()
     repair = p.repair and algorithm in ("aco", "ant-system")
-    order = exact.priority_order(mesh, [d.node for d in departures], targets)
     turn = turn_steps(p.max_turn_deg)
+    notes = []
+    for i in range(len(uavs) if repair else 0):
+        if not cands[i]:
+            # every ant of this colony died: the exact path stands in for them
+            path = exact.optimal_path(mesh, departures[i].node, departures[i].heading,
+                                      targets[i], turn)
+            if len(path):
+                _offer(mesh, cands[i], path, departures[i], uavs[i])
+                notes.append(f"{uavs[i].id}: no ant reached the target; the exact path is used")
+    decision = decide_now()
+    order = exact.priority_order(mesh, [d.node for d in departures], targets)
     conflicted = bool(decision.conflicts)
     for _ in range(min(len(uavs), 3) if repair else 0):
         if not decision.conflicts or decision.eta_s is None:
@@ -300,14 +314,13 @@ def plan_team(
         team_status = "infeasible"
     if timed_out and team_status == "ok":
         team_status = "timeout"
-    notes = []
     if decision.status == "hold":
         held = [u.id for u in plans if u.hold]
         notes.append(f"no common arrival window: {', '.join(held)} fly holding loops")
     for u in plans:
         if u.chosen is not None and u.chosen.inside_km > 0:
             notes.append(f"{u.id} cannot keep out of every threat: {u.chosen.inside_km:.1f} km "
-                         "of its path is inside one or within its keep-out margin")
+                         "of its path is inside one")
         if u.status == "infeasible":
             notes.append(f"{u.id} has no path to its target")
     return TeamPlan(

@@ -30,10 +30,12 @@ class Candidate:
     threat: float
     trajectory: Trajectory
     inside_km: float = 0.0  # length of edges that pass inside a threat
+    penalty: float = 0.0  # the keep-out term of the path (see Mesh)
 
-    def planning_cost(self, keep_out_per_km: float) -> float:
+    @property
+    def planning_cost(self) -> float:
         """The cost the planners and the decider rank by: Eq. 3 plus the keep-out term."""
-        return self.cost + keep_out_per_km * self.inside_km
+        return self.cost + self.penalty
 
     @property
     def fuel(self) -> float:

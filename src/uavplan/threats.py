@@ -38,7 +38,7 @@ def _samples(p: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.n
 
 
 def segment_near(p, q, threats, margin_km: float = 0.0) -> np.ndarray:
-    """Whether each segment samples a point inside a threat or within ``margin_km`` of one."""
+    """Whether each segment samples a point inside a threat, or within ``margin_km`` of one."""
     _, xs, ys = _samples(p, q)
     out = np.zeros(len(xs), dtype=bool)
     for t in threats:
