@@ -140,9 +140,9 @@ def _conflict_table(options, starts, targets):
 
 
 def _search(reach, base_cost, hold_cost, table, t0, earliest: bool, seeds=(),
-            budget: int | None = None):
+            budget: int | None = None, conflict_cost: float = math.inf):
     """One option per UAV minimising (shared nodes, arrival time, cost) lexicographically
-    (``earliest``) or (shared nodes, cost, arrival time).
+    (``earliest``), or (cost + ``conflict_cost`` per shared node, arrival time).
 
     ``reach[i][a]`` lists the intervals in which option ``a`` of UAV ``i`` can arrive,
     ``base_cost[i][a]`` its cost without holding loops and ``hold_cost(i, a, t)`` its cost
@@ -173,7 +173,11 @@ def _search(reach, base_cost, hold_cost, table, t0, earliest: bool, seeds=(),
         chosen.append(a)
 
     def key(conf, t, cost):
-        return (conf, t, cost) if earliest else (conf, cost, t)
+        if earliest:
+            return (conf, t, cost)
+        if math.isinf(conflict_cost):
+            return (conf, cost, t)
+        return (cost + conflict_cost * conf, t)
 
     best = [key(conf, t0, sum(hold_cost(i, a, t0) for i, a in enumerate(chosen))), t0,
             list(chosen)]
@@ -232,6 +236,7 @@ def decide(
     fuel_weight: float = 0.25,
     eta: str = "cheapest",
     seeds: list[list[int]] = (),
+    conflict_cost: float = math.inf,
 ) -> Decision:
     """Choose the team ETA ``T_a``, a candidate and a speed per UAV (Eqs. 4-8).
 
@@ -245,7 +250,9 @@ def decide(
     cheapest way to fit it; with ``eta="cheapest"`` (the default) the team's total cost
     comes first and ``T_a`` is the earliest time the cheapest set can make. Without
     holding loops an empty ``S`` gives ``"no_simultaneous_arrival"``. ``seeds`` are
-    whole assignments (one option index per UAV) the search starts from.
+    whole assignments (one option index per UAV) the search starts from. With a finite
+    ``conflict_cost`` the ``cheapest`` rule weighs each shared node at that cost instead
+    of avoiding shared nodes at any price.
     """
     n = len(options)
     live = [i for i in range(n) if options[i]]
@@ -289,6 +296,7 @@ def decide(
         reachable[0][0],
         earliest=eta == "earliest",
         seeds=seeds,
+        conflict_cost=conflict_cost,
     )
     speeds: list[float | None] = []
     holds: list[tuple[int, float] | None] = []

@@ -219,6 +219,7 @@ def plan_team(
             fuel_weight=1.0 - mesh.threat_weight,
             eta=p.eta,
             seeds=seeds,
+            conflict_cost=p.conflict_cost,
         )
 
     repair = p.repair and algorithm in ("aco", "ant-system")

@@ -180,6 +180,28 @@ class _Mission(_Read):
     min_separation_km: NonNeg | None = None
 
 
+def _within_region(checked, plans, sc: Scenario, source: str) -> None:
+    """Every point of the file lies on the battlefield (holding loops may overhang it)."""
+    w, h = sc.region.width_km, sc.region.height_km
+    pad = max(1.0, 0.1 * max(w, h), 4.0 * max(u.min_turn_radius_km for u in sc.uavs))
+    groups = []
+    for k, plan in enumerate(plans):
+        for j, u in enumerate(plan.uavs):
+            where = f"plans[{k}].uavs[{j}]" if len(plans) > 1 or k else f"uavs[{j}]"
+            groups.append((f"{where}.waypoints_km", u.waypoints_km))
+            groups.append((f"{where}.smoothed_km", u.smoothed_km))
+            groups += [(f"{where}.candidates[{c}]", x.waypoints_km)
+                       for c, x in enumerate(u.candidates)]
+    if isinstance(checked, _Mission):
+        groups += [(f"uavs[{j}].track", [p[1:3] for p in u.track])
+                   for j, u in enumerate(checked.uavs)]
+    for where, points in groups:
+        for x, y in points:
+            if not (-pad <= x <= w + pad and -pad <= y <= h + pad):
+                raise ScenarioError(f"{source}: {where}: point {[x, y]} is off the region "
+                                    f"[0, {w:g}] x [0, {h:g}]")
+
+
 def _drawn_km(u: _PlanUav) -> float:
     """How long a UAV's file says it flies: its smoothed path plus any holding loops."""
     pts = np.asarray(u.smoothed_km or u.waypoints_km or [(0.0, 0.0)], dtype=float)
@@ -233,6 +255,7 @@ def check_output(data: object, source: str = "input") -> dict:
                 raise ScenarioError(
                     f"{source}: {where}[{j}].flown_length_km: {u.flown_length_km:g} is longer "
                     f"than its smoothed_km and holding loops ({_drawn_km(u):.3f} km)")
+    _within_region(checked, plans, sc, source)
     if fmt == MISSION_FORMAT:
         if sorted(u.id for u in checked.uavs) != sorted(ids):
             raise ScenarioError(f"{source}: uavs: the UAVs differ from scenario_data's")
