@@ -156,3 +156,10 @@ def test_soak_200_missions_in_one_process():
     growth = _rss_mib() - before
     assert growth < 50, f"resident memory grew {growth:.1f} MiB over 200 missions"
     assert ended >= 400
+
+
+def test_an_output_that_cannot_be_written_is_one_line_not_a_traceback():
+    r = _uavplan("plan", PAPER, "--out", "/sys/uavplan-result.json", "-q")
+    assert r.returncode == 2
+    assert r.stderr.startswith("error: /sys/uavplan-result.json: cannot write")
+    assert "Traceback" not in r.stderr and r.stderr.count("\n") == 1

@@ -43,6 +43,9 @@ def _guard(fn):
             return fn(*args, **kwargs)
         except (ScenarioError, UsageError) as e:
             _fail(str(e))
+        except OSError as e:  # an output folder that cannot be written, a full disk
+            where = f"{e.filename}: " if e.filename else ""
+            _fail(f"{where}{e.strerror or e}")
 
     return wrapper
 

@@ -198,7 +198,10 @@ def write_atomic(path: str | Path, content: str | bytes) -> None:
     """Write a file atomically (temp file, fsync, rename); the old file stays until then."""
     path = Path(path)
     mode = "wb" if isinstance(content, bytes) else "w"
-    fd, tmp = tempfile.mkstemp(dir=path.parent or ".", prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        fd, tmp = tempfile.mkstemp(dir=path.parent or ".", prefix=f".{path.name}.", suffix=".tmp")
+    except OSError as e:  # name the file the user asked for, not the temporary one
+        raise OSError(e.errno, f"cannot write: {e.strerror}", str(path)) from None
     try:
         with os.fdopen(fd, mode) as fh:
             fh.write(content)
