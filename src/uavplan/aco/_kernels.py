@@ -333,6 +333,66 @@ def _heap_pop(keys, items, size):
 
 
 @njit(cache=True)
+def _reverse_search(neighbor, cost, nx, spacing, fuel_weight, start, head, target, turn,
+                    blocked):
+    """Reverse Dijkstra (``start < 0``) or A* towards ``start`` over (node, heading) states.
+
+    The queue holds moves rather than states: ``E(w, b) = cost[w, b] + ctg[w + b, b]``.
+    The first move popped among those a heading ``a`` allows fixes ``ctg[w, a]`` (and
+    ``via[w, a] = b``), which in turn queues the one move into ``w`` with heading ``a``;
+    so every move is queued once. With a start, moves are ordered by their value plus
+    ``fuel_weight`` times the octile distance to it (a lower bound: every edge costs at
+    least its fuel part), and the search stops at the first move out of ``start`` that
+    ``head`` allows, which it returns (-1 when there is none).
+    """
+    n = neighbor.shape[0]
+    sx = start % nx
+    sy = start // nx
+    weight = fuel_weight * spacing if start >= 0 else 0.0
+    root2 = np.sqrt(2.0) - 1.0
+    ctg = np.full((n, 8), np.inf)
+    via = np.full((n, 8), -1, dtype=np.int8)
+    value = np.empty((n, 8))
+    cap = 8 * n + 8
+    keys = np.empty(cap)
+    items = np.empty(cap, dtype=np.int64)
+    size = 0
+    for a in range(8):
+        ctg[target, a] = 0.0
+    for a in range(8):
+        x = neighbor[target, (a + 4) % 8]
+        if x >= 0 and x != target and not blocked[x] and cost[x, a] < np.inf:
+            value[x, a] = cost[x, a]
+            dx = abs(x % nx - sx)
+            dy = abs(x // nx - sy)
+            h = weight * (max(dx, dy) + root2 * min(dx, dy))
+            size = _heap_push(keys, items, size, cost[x, a] + h, x * 8 + a)
+    while size > 0:
+        size = _heap_pop(keys, items, size)
+        w = items[size] // 8
+        b = items[size] % 8
+        e = value[w, b]
+        if w == start and _turn_ok(head, b, turn):
+            return ctg, via, b
+        for a in range(8):
+            if not _turn_ok(a, b, turn) or ctg[w, a] < np.inf:
+                continue
+            ctg[w, a] = e
+            via[w, a] = b
+            x = neighbor[w, (a + 4) % 8]
+            if x < 0 or x == target or blocked[x]:
+                continue
+            ex = cost[x, a] + e
+            if ex < np.inf:
+                value[x, a] = ex
+                dx = abs(x % nx - sx)
+                dy = abs(x // nx - sy)
+                h = weight * (max(dx, dy) + root2 * min(dx, dy))
+                size = _heap_push(keys, items, size, ex + h, x * 8 + a)
+    return ctg, via, -1
+
+
+@njit(cache=True)
 def cost_to_go(neighbor, cost, target, turn, blocked):
     """Reverse Dijkstra over (node, incoming heading) states.
 
@@ -340,38 +400,8 @@ def cost_to_go(neighbor, cost, target, turn, blocked):
     ``u`` with heading ``a``, obeying the turning rule (``inf`` where none exists). Nodes
     with ``blocked[u]`` set may not be entered (the target never counts as blocked).
     Revisits are not excluded; callers check the extracted path.
-
-    The queue holds moves rather than states: ``E(w, b) = cost[w, b] + ctg[w + b, b]``.
-    The first move popped among those a heading ``a`` allows fixes ``ctg[w, a]``, which in
-    turn queues the one move into ``w`` with heading ``a``; so every move is queued once.
     """
-    n = neighbor.shape[0]
-    ctg = np.full((n, 8), np.inf)
-    cap = 8 * n + 8
-    keys = np.empty(cap)
-    items = np.empty(cap, dtype=np.int64)
-    size = 0
-    for a in range(8):
-        ctg[target, a] = 0.0
-        x = neighbor[target, (a + 4) % 8]
-        if x >= 0 and x != target and not blocked[x] and cost[x, a] < np.inf:
-            size = _heap_push(keys, items, size, cost[x, a], x * 8 + a)
-    while size > 0:
-        size = _heap_pop(keys, items, size)
-        e = keys[size]
-        w = items[size] // 8
-        b = items[size] % 8
-        for a in range(8):
-            if not _turn_ok(a, b, turn) or ctg[w, a] < np.inf:
-                continue
-            ctg[w, a] = e
-            x = neighbor[w, (a + 4) % 8]
-            if x < 0 or x == target or blocked[x]:
-                continue
-            ex = cost[x, a] + e
-            if ex < np.inf:
-                size = _heap_push(keys, items, size, ex, x * 8 + a)
-    return ctg
+    return _reverse_search(neighbor, cost, 1, 1.0, 0.0, -1, -1, target, turn, blocked)[0]
 
 
 @njit(cache=True)
@@ -446,69 +476,24 @@ def node_cost_to_go_many(neighbor, cost, targets, blocked):
 
 @njit(cache=True)
 def astar_path(neighbor, cost, nx, spacing, fuel_weight, start, head, target, turn, blocked):
-    """The cheapest turn-constrained path ``start -> target`` by a reverse A* search.
-
-    The same search as :func:`cost_to_go`, from the target, ordered by the move value plus
-    ``fuel_weight`` times the octile distance to ``start`` (a lower bound: every edge
-    costs at least its fuel part), and stopped at the first move out of ``start`` that
-    ``head`` allows. Returns the nodes (empty when the target cannot be reached);
-    revisits are not excluded.
-    """
+    """The cheapest turn-constrained path ``start -> target``: :func:`_reverse_search`
+    with ``start``. Returns the nodes (empty when the target cannot be reached);
+    revisits are not excluded."""
+    _, via, d = _reverse_search(neighbor, cost, nx, spacing, fuel_weight, start, head, target,
+                                turn, blocked)
+    if d < 0:
+        return np.empty(0, dtype=np.int64)
     n = neighbor.shape[0]
-    sx = start % nx
-    sy = start // nx
-    ctg = np.full((n, 8), np.inf)
-    via = np.full((n, 8), -1, dtype=np.int8)
-    value = np.empty((n, 8))
-    cap = 8 * n + 8
-    keys = np.empty(cap)
-    items = np.empty(cap, dtype=np.int64)
-    size = 0
-    root2 = np.sqrt(2.0) - 1.0
-    for a in range(8):
-        ctg[target, a] = 0.0
-        x = neighbor[target, (a + 4) % 8]
-        if x >= 0 and x != target and not blocked[x] and cost[x, a] < np.inf:
-            value[x, a] = cost[x, a]
-            dx = abs(x % nx - sx)
-            dy = abs(x // nx - sy)
-            h = fuel_weight * spacing * (max(dx, dy) + root2 * min(dx, dy))
-            size = _heap_push(keys, items, size, cost[x, a] + h, x * 8 + a)
-    while size > 0:
-        size = _heap_pop(keys, items, size)
-        w = items[size] // 8
-        b = items[size] % 8
-        e = value[w, b]
-        if w == start:
-            if not _turn_ok(head, b, turn):
-                continue
-            out = np.empty(n + 1, dtype=np.int64)
-            out[0] = start
-            k = 1
-            s = start
-            d = b
-            while True:
-                u = neighbor[s, d]
-                out[k] = u
-                k += 1
-                if u == target or k > n:
-                    break
-                d = via[u, d]
-                s = u
-            return out[:k]
-        for a in range(8):
-            if not _turn_ok(a, b, turn) or ctg[w, a] < np.inf:
-                continue
-            ctg[w, a] = e
-            via[w, a] = b
-            x = neighbor[w, (a + 4) % 8]
-            if x < 0 or x == target or blocked[x]:
-                continue
-            ex = cost[x, a] + e
-            if ex < np.inf:
-                value[x, a] = ex
-                dx = abs(x % nx - sx)
-                dy = abs(x // nx - sy)
-                h = fuel_weight * spacing * (max(dx, dy) + root2 * min(dx, dy))
-                size = _heap_push(keys, items, size, ex + h, x * 8 + a)
-    return np.empty(0, dtype=np.int64)
+    out = np.empty(n + 1, dtype=np.int64)
+    out[0] = start
+    k = 1
+    s = start
+    while True:
+        u = neighbor[s, d]
+        out[k] = u
+        k += 1
+        if u == target or k > n:
+            break
+        d = via[u, d]
+        s = u
+    return out[:k]
