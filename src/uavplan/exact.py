@@ -1,10 +1,10 @@
 """Exact planning on the turn-constrained mesh, and the prioritized multi-UAV baseline.
 
-The optimal single-UAV path is found by a reverse Dijkstra over (node, heading) states
-(:func:`uavplan.aco._kernels.cost_to_go`) followed by a greedy descent. A walk in that
-state graph may revisit a node (a loop that turns the UAV round); when it does, a
-depth-first branch and bound over simple paths, bounded by the same cost-to-go, finds the
-best path without revisits.
+The optimal single-UAV path is found by a reverse A* over (node, heading) states
+(:func:`uavplan.aco._kernels.astar_path`). A walk in that state graph may revisit a node
+(a loop that turns the UAV round); when it does, a depth-first branch and bound over
+simple paths, bounded by the exact cost-to-go, searches for the best path without
+revisits, within :data:`BNB_BUDGET` expansions.
 """
 
 from __future__ import annotations
@@ -14,7 +14,11 @@ from numba import njit
 
 from .aco import _kernels as K
 
-__all__ = ["optimal_path", "prioritized", "priority_order"]
+__all__ = ["optimal_path", "prioritized", "priority_order", "BNB_BUDGET"]
+
+#: Node expansions the simple-path branch and bound may spend when the best walk revisits
+#: a node; past it the best simple path found so far is returned, its optimality unproven.
+BNB_BUDGET = 200_000
 
 
 def optimal_path(mesh, start, heading, target, turn, blocked=None) -> np.ndarray:
@@ -34,7 +38,7 @@ def optimal_path(mesh, start, heading, target, turn, blocked=None) -> np.ndarray
         return path
     ctg = K.cost_to_go(mesh.neighbor, mesh.cost, target, turn, blocked)
     return _simple_bnb(mesh.neighbor, mesh.cost, ctg, start, int(heading), target, turn,
-                       blocked, 5_000_000)
+                       blocked, BNB_BUDGET)
 
 
 @njit(cache=True)

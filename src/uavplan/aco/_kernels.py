@@ -342,8 +342,9 @@ def _reverse_search(neighbor, cost, nx, spacing, fuel_weight, start, head, targe
     ``via[w, a] = b``), which in turn queues the one move into ``w`` with heading ``a``;
     so every move is queued once. With a start, moves are ordered by their value plus
     ``fuel_weight`` times the octile distance to it (a lower bound: every edge costs at
-    least its fuel part), and the search stops at the first move out of ``start`` that
-    ``head`` allows, which it returns (-1 when there is none).
+    least its fuel part), the start's own states are never settled (no path passes back
+    through it), and the search stops at the first move out of ``start`` that ``head``
+    allows, which it returns (-1 when there is none).
     """
     n = neighbor.shape[0]
     sx = start % nx
@@ -372,8 +373,10 @@ def _reverse_search(neighbor, cost, nx, spacing, fuel_weight, start, head, targe
         w = items[size] // 8
         b = items[size] % 8
         e = value[w, b]
-        if w == start and _turn_ok(head, b, turn):
-            return ctg, via, b
+        if w == start:
+            if _turn_ok(head, b, turn):
+                return ctg, via, b
+            continue  # a path never passes back through its start
         for a in range(8):
             if not _turn_ok(a, b, turn) or ctg[w, a] < np.inf:
                 continue
