@@ -131,8 +131,8 @@ def walk_throughput(scenario, heuristic: str, calls: int) -> dict:
     tau_p = np.full((n_col, mesh.n_nodes), p.tau_max, dtype=np.float32)
     point_total = tau_p.sum(axis=0, dtype=np.float64)  # Eq. 10's sum over colonies
     rng = np.random.default_rng(0)
-    draws = [rng.random((n_col, m, max_steps), dtype=np.float32) for _ in range(8)]
-    visited = np.zeros((n_col, mesh.n_nodes), dtype=np.int32)
+    seeds = rng.integers(0, 2**64, size=calls + 1, dtype=np.uint64)
+    visited = np.zeros((1, mesh.n_nodes), dtype=np.int64)
     paths = np.zeros((n_col, m, max_steps + 1), dtype=np.int32)
     lens = np.zeros((n_col, m), dtype=np.int64)
     costs = np.zeros((n_col, m))
@@ -140,7 +140,7 @@ def walk_throughput(scenario, heuristic: str, calls: int) -> dict:
     def walk(k):
         K.walk_colonies(mesh.neighbor, mesh.cost, mesh.nx, mesh.spacing_km, starts, heads,
                         targets, heur, ctg, slot, eps, tau_e, tau_p, point_total, n_col,
-                        p.alpha, p.beta, turn, draws[k % len(draws)], visited, k * m, paths,
+                        p.alpha, p.beta, turn, seeds[k], visited, k * n_col * m, paths,
                         lens, costs)
         return int((lens - 1).sum())
 

@@ -64,14 +64,34 @@ def _power(x: float, a: float) -> float:
     return x**a
 
 
+M64 = (1 << 64) - 1
+GOLDEN = 0x9E3779B97F4A7C15
+
+
+def mix64(z: int) -> int:
+    """SplitMix64's output function on a 64-bit integer."""
+    z = ((z ^ (z >> 30)) * 0xBF58476D1CE4E5B9) & M64
+    z = ((z ^ (z >> 27)) * 0x94D049BB133111EB) & M64
+    return z ^ (z >> 31)
+
+
+def uniform(seed: int, c: int, a: int, k: int) -> float:
+    """The ``k``-th draw in [0, 1) of ant ``a`` of colony ``c`` under iteration ``seed``:
+    a SplitMix64 stream started at a key mixed from the three."""
+    key = mix64(int(seed) ^ mix64(((c << 32) + a + GOLDEN) & M64))
+    return (mix64((key + (k + 1) * GOLDEN) & M64) >> 11) / 2.0**53
+
+
 def walk_colonies(neighbor, cost, nx, spacing, starts, heads, targets, heuristic, ctg,
-                  ctg_slot, eps, tau_e, tau_p, n_uav, alpha, beta, turn, draws):
+                  ctg_slot, eps, tau_e, tau_p, n_uav, alpha, beta, turn, seed, n_ant,
+                  max_steps):
     """Every colony's ants, one at a time (Eq. 11), colony ``c`` seeing
-    ``tau_e[c] * (N - 1) / sum_{j != c} tau_p[j]`` (Eq. 10) when ``N > 1``.
+    ``tau_e[c] * (N - 1) / sum_{j != c} tau_p[j]`` (Eq. 10) when ``N > 1``; ant ``a``'s
+    ``k``-th move drawn by ``uniform(seed, c, a, k)``, at most ``max_steps`` moves.
 
     Returns ``walks[c][a] = (nodes, cost)`` with ``cost = inf`` for a dead ant.
     """
-    n_col, n_ant, max_steps = draws.shape
+    n_col = len(starts)
     walks = []
     for c in range(n_col):
         target = int(targets[c])
@@ -116,7 +136,7 @@ def walk_colonies(neighbor, cost, nx, spacing, starts, heads, targets, heuristic
                         tau = tau * (n_uav - 1) / max(others, 1e-30)
                     acc += _power(tau, alpha) * _power(eta, beta)
                     wheel.append(acc)
-                r = float(draws[c, a, k]) * acc
+                r = uniform(seed, c, a, k) * acc
                 pick = next((i for i, w in enumerate(wheel) if w > r), len(moves) - 1)
                 d = moves[pick][0]
                 total_cost += float(cost[s, d])

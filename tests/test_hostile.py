@@ -122,10 +122,10 @@ def test_a_start_on_the_edge_facing_out_is_trapped_and_says_so():
 
 
 def test_a_colony_whose_ants_all_die_still_gets_a_plan(paper):
-    """Regression: with Eq. 9, 5 ants and 5 iterations some colonies find no path; the
-    exact path stands in for their ants, and the plan says so."""
+    """Regression: with Eq. 9 and one ant for one iteration some colonies find no path;
+    the exact path stands in for their ants, and the plan says so."""
     data = paper.model_dump(mode="json")
-    data["planner"].update(heuristic="paper", ants=5, iterations=5, rho=0.9, seed=1)
+    data["planner"].update(heuristic="paper", ants=1, iterations=1, rho=0.9, seed=1)
     plan = plan_team(parse_scenario(data, "paper"))
     assert plan.status == "ok"
     assert all(u.chosen is not None and u.speed_mps for u in plan.uavs)

@@ -38,9 +38,10 @@ def _team(mesh, turn):
     return starts, heads, targets, ctg, slot
 
 
-def _walk(mesh, team, heuristic, tau_e, tau_p, alpha, beta, turn, draws, visited, stamp0):
+def _walk(mesh, team, heuristic, tau_e, tau_p, alpha, beta, turn, seed, shape, visited,
+          stamp0):
     starts, heads, targets, ctg, slot = team
-    n_col, n_ant, max_steps = draws.shape
+    n_col, n_ant, max_steps = shape
     if heuristic == K.HEUR_PAPER:
         ctg, slot, eps = np.zeros((1, 1, 8), dtype=np.float32), np.zeros_like(slot), 0.0
     else:
@@ -50,9 +51,9 @@ def _walk(mesh, team, heuristic, tau_e, tau_p, alpha, beta, turn, draws, visited
     costs = np.zeros((n_col, n_ant))
     head = (mesh.neighbor, mesh.cost, mesh.nx, mesh.spacing_km, starts, heads, targets,
             heuristic, ctg, slot, eps, tau_e, tau_p)
-    tail = (n_col, alpha, beta, turn, draws)
+    tail = (n_col, alpha, beta, turn, np.uint64(seed))
     K.walk_colonies(*head, point_total(tau_p), *tail, visited, stamp0, paths, lens, costs)
-    twin = naive.walk_colonies(*head, *tail)
+    twin = naive.walk_colonies(*head, *tail, n_ant, max_steps)
     return paths, lens, costs, twin
 
 
@@ -70,20 +71,39 @@ def _random_pheromone(rng, n_col, n_nodes):
 @pytest.mark.parametrize("heuristic", [K.HEUR_PAPER, K.HEUR_COST_TO_GO])
 @pytest.mark.parametrize("n_col", [1, 3])
 @pytest.mark.parametrize(("alpha", "beta", "turn"), [(3.0, 2.0, 1), (1.5, 0.7, 2)])
-def test_walk_matches_twin(mesh, heuristic, n_col, alpha, beta, turn):
+@pytest.mark.parametrize("lanes", [1, 2, 3])
+def test_walk_matches_twin(mesh, heuristic, n_col, alpha, beta, turn, lanes):
+    """Whatever the number of lanes the ants are spread over, the same walks."""
     rng = np.random.default_rng(7)
     team = [x[:n_col] if x.ndim == 1 else x for x in _team(mesh, turn)]
     tau_e, tau_p = _random_pheromone(rng, n_col, mesh.n_nodes)
-    visited = np.zeros((n_col, mesh.n_nodes), dtype=np.int32)
-    n_ant, max_steps = 16, 30
+    visited = np.zeros((lanes, mesh.n_nodes), dtype=np.int64)
+    shape = (n_col, 16, 30)
     seen_alive = False
     for it in range(2):  # the second pass reuses the visited stamps of the first
-        draws = rng.random((n_col, n_ant, max_steps), dtype=np.float32)
+        seed = rng.integers(0, 2**64, dtype=np.uint64)
         paths, lens, costs, twin = _walk(mesh, team, heuristic, tau_e, tau_p, alpha, beta,
-                                         turn, draws, visited, it * n_ant)
+                                         turn, seed, shape, visited, it * n_col * 16)
         assert _as_walks(paths, lens, costs) == twin
         seen_alive |= bool(np.isfinite(costs).any())
     assert seen_alive
+
+
+def test_draws_match_twin():
+    """The kernels' SplitMix64 draws are the twin's, bit for bit, and look uniform."""
+    rng = np.random.default_rng(1)
+    draws = []
+    for seed in rng.integers(0, 2**64, size=20, dtype=np.uint64):
+        for c, a in ((0, 0), (3, 17), (99, 19_999)):
+            key = np.uint64(K.ant_key(seed, c, a))  # numba returns a Python int
+            for k in (0, 1, 2, 1000):
+                got = K.uniform(key, k)
+                assert got == naive.uniform(int(seed), c, a, k)
+                draws.append(got)
+    draws = np.array(draws)
+    assert draws.min() >= 0.0 and draws.max() < 1.0
+    assert abs(draws.mean() - 0.5) < 0.05
+    assert len(np.unique(draws)) == len(draws)
 
 
 def test_walk_out_of_steps_is_dead(mesh):
@@ -91,20 +111,20 @@ def test_walk_out_of_steps_is_dead(mesh):
     rng = np.random.default_rng(3)
     team = _team(mesh, 1)
     tau_e, tau_p = _random_pheromone(rng, 3, mesh.n_nodes)
-    draws = rng.random((3, 8, 5), dtype=np.float32)  # 5 steps cannot reach any target
-    visited = np.zeros((3, mesh.n_nodes), dtype=np.int32)
+    visited = np.zeros((2, mesh.n_nodes), dtype=np.int64)
+    # 5 steps cannot reach any target
     paths, lens, costs, twin = _walk(mesh, team, K.HEUR_COST_TO_GO, tau_e, tau_p, 3.0, 2.0,
-                                     1, draws, visited, 0)
+                                     1, 5, (3, 8, 5), visited, 0)
     assert np.isinf(costs).all()
     assert _as_walks(paths, lens, costs) == twin
 
 
 def _iterate(mesh, team, heuristic, rng, n_col, n_ant=12, max_steps=40):
     tau_e, tau_p = _random_pheromone(rng, n_col, mesh.n_nodes)
-    draws = rng.random((n_col, n_ant, max_steps), dtype=np.float32)
-    visited = np.zeros((n_col, mesh.n_nodes), dtype=np.int32)
-    paths, lens, costs, _ = _walk(mesh, team, heuristic, tau_e, tau_p, 3.0, 2.0, 1, draws,
-                                  visited, 0)
+    visited = np.zeros((2, mesh.n_nodes), dtype=np.int64)
+    paths, lens, costs, _ = _walk(mesh, team, heuristic, tau_e, tau_p, 3.0, 2.0, 1,
+                                  rng.integers(0, 2**64, dtype=np.uint64),
+                                  (n_col, n_ant, max_steps), visited, 0)
     return tau_e, tau_p, paths, lens, costs
 
 
@@ -194,7 +214,7 @@ def test_colony_iteration_matches_the_twins_in_turn(mesh, heuristic, rule, clamp
     rho, q, lo, hi, alpha, beta = 0.7, 10.0, 0.1, 10.0, 3.0, 2.0
     tau_e, tau_p = _random_pheromone(rng, n_col, mesh.n_nodes)
     want_e, want_p = tau_e.copy(), tau_p.copy()
-    visited = np.zeros((n_col, mesh.n_nodes), dtype=np.int32)
+    visited = np.zeros((2, mesh.n_nodes), dtype=np.int64)
     paths = np.zeros((n_col, n_ant, max_steps + 1), dtype=np.int32)
     lens = np.zeros((n_col, n_ant), dtype=np.int64)
     costs = np.zeros((n_col, n_ant))
@@ -203,17 +223,18 @@ def test_colony_iteration_matches_the_twins_in_turn(mesh, heuristic, rule, clamp
     cand_costs = np.full((n_col, n_keep), np.inf)
     kept = [[] for _ in range(n_col)]
     for it in range(4):
-        draws = rng.random((n_col, n_ant, max_steps), dtype=np.float32)
+        seed = rng.integers(0, 2**64, dtype=np.uint64)
         total = point_total(tau_p)
         for a0, a1 in ((0, 4), (4, n_ant)):  # an iteration's ants in two calls, as one
             K.colony_iteration(mesh.neighbor, mesh.cost, mesh.nx, mesh.spacing_km, starts,
                                heads, targets, heuristic, ctg, slot, eps, tau_e, tau_p, total,
-                               n_col, alpha, beta, 1, draws, visited, it * n_ant, paths, lens,
+                               n_col, alpha, beta, 1, seed, visited, it * n_col * n_ant, paths,
+                               lens,
                                costs, cand_paths, cand_lens, cand_costs, rho, q, lo, hi, rule,
                                clamp, a0, a1, a1 == n_ant)
         walks = naive.walk_colonies(mesh.neighbor, mesh.cost, mesh.nx, mesh.spacing_km,
                                     starts, heads, targets, heuristic, ctg, slot, eps, want_e,
-                                    want_p, n_col, alpha, beta, 1, draws)
+                                    want_p, n_col, alpha, beta, 1, seed, n_ant, max_steps)
         kept = naive.keep_candidates(kept, walks, n_keep)
         best = [k[0] if k else None for k in kept]
         want_e, want_p = naive.update_pheromone(want_e, want_p, walks, best, mesh.nx, rho, q,
@@ -224,6 +245,7 @@ def test_colony_iteration_matches_the_twins_in_turn(mesh, heuristic, rule, clamp
         assert got == kept
         assert np.array_equal(tau_e, want_e)
         assert np.array_equal(tau_p, want_p)
+        assert np.array_equal(total, point_total(tau_p))  # summed again for the next one
 
 
 def test_node_cost_to_go_matches_twin():

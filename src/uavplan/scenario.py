@@ -283,13 +283,13 @@ class Scenario(_Model):
         return self
 
     def planner_memory_gib(self) -> float:
-        """About how much memory the colonies need: pheromone, visit marks, ant paths."""
+        """About how much memory the colonies need: pheromone, cost-to-go, ant paths."""
         r = self.region
         nx = round(r.width_km / r.spacing_km) + 1
         ny = round(r.height_km / r.spacing_km) + 1
         n_uav = len(self.uavs)
         steps = min(nx * ny, 4 * (nx + ny))
-        per_colony = r.n_nodes * (8 * 4 + 4 + 4 + 4) + self.planner.ants * steps * 8
+        per_colony = r.n_nodes * (8 * 4 + 4 + 4) + self.planner.ants * steps * 8
         return n_uav * per_colony / 2**30
 
     def all_threats(self) -> list[Threat]:

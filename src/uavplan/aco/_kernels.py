@@ -54,100 +54,147 @@ def _step_dir(a, b, nx):
     return DIR_OF[(dy + 1) * 3 + dx + 1]
 
 
+# -- random draws: SplitMix64 streams, one per (iteration seed, colony, ant) -------------------
+
+GOLDEN = np.uint64(0x9E3779B97F4A7C15)
+#: Nodes per block when the point pheromone is summed over colonies.
+SUM_CHUNK = 4096
+
+
+@njit(cache=True, inline="always")
+def _mix64(z):
+    z = (z ^ (z >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
+    z = (z ^ (z >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
+    return z ^ (z >> np.uint64(31))
+
+
+@njit(cache=True, inline="always")
+def ant_key(seed, c, a):
+    """The stream of ant ``a`` of colony ``c`` under the iteration seed ``seed`` (uint64)."""
+    return _mix64(seed ^ _mix64((np.uint64(c) << np.uint64(32)) + np.uint64(a) + GOLDEN))
+
+
+@njit(cache=True, inline="always")
+def uniform(key, k):
+    """The ``k``-th draw in [0, 1) of stream ``key`` (53 random bits)."""
+    z = _mix64(np.uint64(key) + np.uint64(k + 1) * GOLDEN)
+    return np.float64(z >> np.uint64(11)) * (1.0 / 9007199254740992.0)
+
+
 @njit(cache=True)
-def _walk_one(c, neighbor, cost, nx, spacing, start, hd0, target, heuristic, ctg, slot, eps,
-              tau_e, tau_p, point_total, n_uav, alpha, beta, turn, draws, visited, stamp0,
-              paths, lens, costs, a0, a1):
-    """Ants ``a0 .. a1 - 1`` of colony ``c`` (see :func:`walk_colonies`)."""
-    max_steps = draws.shape[2]
+def _walk_ant(c, a, neighbor, cost, nx, spacing, start, hd, target, heuristic, ctg, slot, eps,
+              tau_e, tau_p, point_total, n_uav, alpha, beta, turn, seed, seen, stamp, paths,
+              lens, costs, w, opt, val):
+    """Ant ``a`` of colony ``c`` (see :func:`walk_colonies`); ``seen`` is its lane's row of
+    visit stamps, ``w``, ``opt``, ``val`` scratch arrays of 8."""
+    max_steps = paths.shape[2] - 1
     coupled = n_uav > 1
+    key = ant_key(seed, c, a)
+    tx = (target % nx) * spacing
+    ty = (target // nx) * spacing
+    s = start
+    seen[s] = stamp
+    paths[c, a, 0] = s
+    total_cost = 0.0
+    k = 0
+    alive = True
+    while s != target:
+        if k == max_steps:
+            alive = False
+            break
+        m = 0
+        best = np.inf
+        for d in range(8):
+            u = neighbor[s, d]
+            if u < 0 or seen[u] == stamp or not _turn_ok(hd, d, turn):
+                continue
+            if heuristic == HEUR_COST_TO_GO:
+                v = cost[s, d] + ctg[slot, u, d]
+                if not v < np.inf:
+                    continue
+                val[m] = v
+                if v < best:
+                    best = v
+            opt[m] = d
+            m += 1
+        if m == 0:
+            alive = False
+            break
+        total = 0.0
+        for i in range(m):
+            d = opt[i]
+            u = neighbor[s, d]
+            if heuristic == HEUR_COST_TO_GO:
+                eta = 1.0 / (val[i] - best + eps)
+            else:
+                dist = np.hypot((u % nx) * spacing - tx, (u // nx) * spacing - ty)
+                eta = 1.0 / (max(cost[s, d], 1e-12) * max(dist, 0.5 * spacing))
+            tau = np.float64(tau_e[c, s, d])
+            if coupled:
+                other = point_total[u] - np.float64(tau_p[c, u])
+                tau = tau * (n_uav - 1) / max(other, 1e-30)
+            total += _pow(tau, alpha) * _pow(eta, beta)
+            w[i] = total
+        r = uniform(key, k) * total
+        pick = m - 1
+        for i in range(m):
+            if w[i] > r:
+                pick = i
+                break
+        d = opt[pick]
+        u = neighbor[s, d]
+        total_cost += cost[s, d]
+        k += 1
+        paths[c, a, k] = u
+        seen[u] = stamp
+        s = u
+        hd = d
+    lens[c, a] = k + 1
+    costs[c, a] = total_cost if alive else np.inf
+
+
+@njit(cache=True)
+def _walk_lane(lane, neighbor, cost, nx, spacing, starts, heads, targets, heuristic, ctg,
+               ctg_slot, eps, tau_e, tau_p, point_total, n_uav, alpha, beta, turn, seed,
+               visited, stamp0, paths, lens, costs, a0, a1):
+    """Lane ``lane``'s share of ants ``a0 .. a1 - 1`` of every colony: every
+    ``n_lanes``-th (colony, ant) pair, so each lane walks part of every colony."""
+    n_lanes = visited.shape[0]
+    n_ant = paths.shape[1]
+    per = a1 - a0
     w = np.empty(8)
     opt = np.empty(8, dtype=np.int64)
     val = np.empty(8)
-    tx = (target % nx) * spacing
-    ty = (target // nx) * spacing
-    for a in range(a0, a1):
-        stamp = stamp0 + a + 1
-        s = start
-        hd = hd0
-        visited[c, s] = stamp
-        paths[c, a, 0] = s
-        total_cost = 0.0
-        k = 0
-        alive = True
-        while s != target:
-            if k == max_steps:
-                alive = False
-                break
-            m = 0
-            best = np.inf
-            for d in range(8):
-                u = neighbor[s, d]
-                if u < 0 or visited[c, u] == stamp or not _turn_ok(hd, d, turn):
-                    continue
-                if heuristic == HEUR_COST_TO_GO:
-                    v = cost[s, d] + ctg[slot, u, d]
-                    if not v < np.inf:
-                        continue
-                    val[m] = v
-                    if v < best:
-                        best = v
-                opt[m] = d
-                m += 1
-            if m == 0:
-                alive = False
-                break
-            total = 0.0
-            for i in range(m):
-                d = opt[i]
-                u = neighbor[s, d]
-                if heuristic == HEUR_COST_TO_GO:
-                    eta = 1.0 / (val[i] - best + eps)
-                else:
-                    dist = np.hypot((u % nx) * spacing - tx, (u // nx) * spacing - ty)
-                    eta = 1.0 / (max(cost[s, d], 1e-12) * max(dist, 0.5 * spacing))
-                tau = np.float64(tau_e[c, s, d])
-                if coupled:
-                    other = point_total[u] - np.float64(tau_p[c, u])
-                    tau = tau * (n_uav - 1) / max(other, 1e-30)
-                total += _pow(tau, alpha) * _pow(eta, beta)
-                w[i] = total
-            r = draws[c, a, k] * total
-            pick = m - 1
-            for i in range(m):
-                if w[i] > r:
-                    pick = i
-                    break
-            d = opt[pick]
-            u = neighbor[s, d]
-            total_cost += cost[s, d]
-            k += 1
-            paths[c, a, k] = u
-            visited[c, u] = stamp
-            s = u
-            hd = d
-        lens[c, a] = k + 1
-        costs[c, a] = total_cost if alive else np.inf
+    for i in range(lane, paths.shape[0] * per, n_lanes):
+        c = i // per
+        a = a0 + i % per
+        _walk_ant(c, a, neighbor, cost, nx, spacing, starts[c], heads[c], targets[c],
+                  heuristic, ctg, ctg_slot[c], eps, tau_e, tau_p, point_total, n_uav, alpha,
+                  beta, turn, seed, visited[lane], stamp0 + c * n_ant + a + 1, paths, lens,
+                  costs, w, opt, val)
 
 
 @njit(cache=True, parallel=True)
 def walk_colonies(neighbor, cost, nx, spacing, starts, heads, targets, heuristic, ctg,
-                  ctg_slot, eps, tau_e, tau_p, point_total, n_uav, alpha, beta, turn, draws,
+                  ctg_slot, eps, tau_e, tau_p, point_total, n_uav, alpha, beta, turn, seed,
                   visited, stamp0, paths, lens, costs):
-    """One iteration of every colony's ants (Eq. 11), colonies in parallel.
+    """One iteration of every colony's ants (Eq. 11), spread over ``visited.shape[0]`` lanes.
 
-    ``draws[c, a, k]`` in [0, 1) picks ant ``a``'s ``k``-th move: the first allowed move
-    whose cumulative weight ``tau^alpha * eta^beta`` exceeds ``draws * total``. Writes
-    ``paths[c, a]`` (nodes), ``lens[c, a]`` (nodes walked) and ``costs[c, a]`` (path cost,
-    ``inf`` for a dead ant: one with no allowed move or out of steps). ``visited`` holds
-    per-colony stamps; ant ``a`` uses stamp ``stamp0 + a + 1``. Eq. 10's coupling divides
-    by ``point_total[u] - tau_p[c, u]``, the other colonies' point pheromone on ``u``
+    Ant ``a`` of colony ``c`` draws its ``k``-th move from ``uniform(ant_key(seed, c, a),
+    k)`` in [0, 1): the first allowed move whose cumulative weight ``tau^alpha * eta^beta``
+    exceeds the draw times the total, so the walks do not depend on the lanes. An ant walks
+    at most ``paths.shape[2] - 1`` moves. Writes ``paths[c, a]`` (nodes), ``lens[c, a]``
+    (nodes walked) and ``costs[c, a]`` (path cost, ``inf`` for a dead ant: one with no
+    allowed move or out of steps). ``visited[lane]`` holds the visit stamps of the lane's
+    ants; ant ``a`` of colony ``c`` uses ``stamp0 + c * n_ants + a + 1``, so ``stamp0``
+    must grow by ``n_colonies * n_ants`` per call. Eq. 10's coupling divides by
+    ``point_total[u] - tau_p[c, u]``, the other colonies' point pheromone on ``u``
     (``point_total`` is the sum over all colonies, taken before the iteration).
     """
-    for c in prange(draws.shape[0]):
-        _walk_one(c, neighbor, cost, nx, spacing, starts[c], heads[c], targets[c], heuristic,
-                  ctg, ctg_slot[c], eps, tau_e, tau_p, point_total, n_uav, alpha, beta, turn, draws,
-                  visited, stamp0, paths, lens, costs, 0, draws.shape[1])
+    for lane in prange(visited.shape[0]):
+        _walk_lane(lane, neighbor, cost, nx, spacing, starts, heads, targets, heuristic, ctg,
+                   ctg_slot, eps, tau_e, tau_p, point_total, n_uav, alpha, beta, turn, seed,
+                   visited, stamp0, paths, lens, costs, 0, paths.shape[1])
 
 
 @njit(cache=True)
@@ -265,25 +312,34 @@ def keep_candidates(paths, lens, costs, cand_paths, cand_lens, cand_costs):
 
 @njit(cache=True, parallel=True)
 def colony_iteration(neighbor, cost, nx, spacing, starts, heads, targets, heuristic, ctg,
-                     ctg_slot, eps, tau_e, tau_p, point_total, n_uav, alpha, beta, turn, draws,
+                     ctg_slot, eps, tau_e, tau_p, point_total, n_uav, alpha, beta, turn, seed,
                      visited, stamp0, paths, lens, costs, cand_paths, cand_lens, cand_costs,
                      rho, q, tau_min, tau_max, rule, clamp, a0, a1, update):
     """:func:`walk_colonies` and :func:`keep_candidates` for ants ``a0 .. a1 - 1`` and,
-    with ``update``, :func:`update_pheromone` over all ants: fused, colonies in parallel.
+    with ``update``, :func:`update_pheromone` over all ants and ``point_total`` summed
+    again for the next iteration: fused, in parallel.
 
-    Each colony reads the other colonies' point pheromone of the previous iteration only
-    through ``point_total`` (and its own, which it changes only after all its ants have
-    walked), so the colonies run independently. Walking an iteration's ants in several
-    calls gives the same result as one call; the caller may stop between calls.
+    The walks read the pheromone of the previous iteration only, so the ants run
+    independently. Walking an iteration's ants in several calls gives the same result as
+    one call; the caller may stop between calls.
     """
-    for c in prange(draws.shape[0]):
-        _walk_one(c, neighbor, cost, nx, spacing, starts[c], heads[c], targets[c], heuristic,
-                  ctg, ctg_slot[c], eps, tau_e, tau_p, point_total, n_uav, alpha, beta, turn,
-                  draws, visited, stamp0, paths, lens, costs, a0, a1)
+    for lane in prange(visited.shape[0]):
+        _walk_lane(lane, neighbor, cost, nx, spacing, starts, heads, targets, heuristic, ctg,
+                   ctg_slot, eps, tau_e, tau_p, point_total, n_uav, alpha, beta, turn, seed,
+                   visited, stamp0, paths, lens, costs, a0, a1)
+    for c in prange(paths.shape[0]):
         _keep_one(c, paths, lens, costs, cand_paths, cand_lens, cand_costs, a0, a1)
         if update:
             _update_one(c, tau_e, tau_p, paths, lens, costs, cand_paths, cand_lens, cand_costs,
                         nx, rho, q, tau_min, tau_max, rule, clamp)
+    if update:
+        n = tau_p.shape[1]
+        for b in prange((n + SUM_CHUNK - 1) // SUM_CHUNK):
+            lo, hi = b * SUM_CHUNK, min(n, (b + 1) * SUM_CHUNK)
+            point_total[lo:hi] = 0.0
+            for c in range(tau_p.shape[0]):
+                for u in range(lo, hi):
+                    point_total[u] += np.float64(tau_p[c, u])
 
 
 # -- exact search on (node, heading) states ----------------------------------------------------

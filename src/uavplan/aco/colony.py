@@ -31,8 +31,10 @@ class ColonyResult:
     iterations: int
 
 
-#: Below this many ant steps per iteration (colonies x ants x step cap) the colonies run
-#: on one thread: waking the thread pool would cost more than it saves.
+#: Below this much work (e.g. targets x mesh nodes of the cost-to-go) a kernel runs on
+#: one thread: waking the thread pool would cost more than it saves. The colonies always
+#: use every thread: their ants are spread evenly over the threads (SplitMix64 draws
+#: keyed by colony and ant, so the result does not depend on the thread count).
 PARALLEL_WORK = 100_000
 
 
@@ -183,38 +185,37 @@ class AntColonies:
         cand_paths = np.zeros((n_col, n_keep, max_steps + 1), dtype=np.int32)
         cand_lens = np.zeros((n_col, n_keep), dtype=np.int64)
         cand_costs = np.full((n_col, n_keep), np.inf)
-        visited = np.zeros((n_col, mesh.n_nodes), dtype=np.int32)
         rule = _RULES[self.deposit] if self.max_min else K.RULE_ALL
         convergence = np.empty((self.iterations, n_col))
         dead = np.zeros(n_col, dtype=np.int64)
+        total = tp.sum(axis=0, dtype=np.float64)  # the kernel sums it again after an update
         timed_out = False
         done = 0
         # ants walk in batches of about 200k steps so that a deadline is seen in time
         batch = max(1, min(m, 200_000 // max(1, n_col * max_steps)))
-        with threads_for(n_col * m * max_steps):
-            for it in range(self.iterations):
-                if deadline is not None and it > 0 and time.perf_counter() > deadline:
+        visited = np.zeros((numba.get_num_threads(), mesh.n_nodes), dtype=np.int64)
+        for it in range(self.iterations):
+            if deadline is not None and it > 0 and time.perf_counter() > deadline:
+                timed_out = True
+                break
+            seed = rng.integers(0, 2**64, dtype=np.uint64)
+            for a0 in range(0, m, batch):
+                a1 = min(m, a0 + batch)
+                K.colony_iteration(
+                    mesh.neighbor, mesh.cost, mesh.nx, mesh.spacing_km, starts, heads, targets,
+                    heur, ctg, ctg_slot, eps, te, tp, total, n_col, self.alpha, self.beta,
+                    turn, seed, visited, it * n_col * m, paths, lens, costs, cand_paths,
+                    cand_lens, cand_costs, self.rho, self.q, self.tau_min, self.tau_max, rule,
+                    self.max_min, a0, a1, a1 == m,
+                )
+                if a1 < m and deadline is not None and time.perf_counter() > deadline:
                     timed_out = True
                     break
-                total = tp.sum(axis=0, dtype=np.float64)
-                draws = rng.random((n_col, m, max_steps), dtype=np.float32)
-                for a0 in range(0, m, batch):
-                    a1 = min(m, a0 + batch)
-                    K.colony_iteration(
-                        mesh.neighbor, mesh.cost, mesh.nx, mesh.spacing_km, starts, heads, targets,
-                        heur, ctg, ctg_slot, eps, te, tp, total, n_col, self.alpha, self.beta,
-                        turn, draws, visited, it * m, paths, lens, costs, cand_paths, cand_lens,
-                        cand_costs, self.rho, self.q, self.tau_min, self.tau_max, rule,
-                        self.max_min, a0, a1, a1 == m,
-                    )
-                    if a1 < m and deadline is not None and time.perf_counter() > deadline:
-                        timed_out = True
-                        break
-                dead += np.count_nonzero(~np.isfinite(costs[:, :a1]), axis=1)
-                convergence[it] = cand_costs[:, 0]
-                done = it + 1
-                if timed_out:
-                    break
+            dead += np.count_nonzero(~np.isfinite(costs[:, :a1]), axis=1)
+            convergence[it] = cand_costs[:, 0]
+            done = it + 1
+            if timed_out:
+                break
         results = []
         for c in range(n_col):
             ok = np.isfinite(cand_costs[c])
