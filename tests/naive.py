@@ -9,6 +9,7 @@ wheel), the twin does the same arithmetic, so the two must agree bit for bit.
 from __future__ import annotations
 
 import heapq
+import itertools
 import math
 
 import numpy as np
@@ -369,3 +370,128 @@ def crossings(a, b, nx) -> int:
 
     da, db = diagonals(a), diagonals(b)
     return sum(1 for x, y, rising in da if (x, y, not rising) in db)
+
+
+# -- the coordination decider's search (uavplan.coordination._search) ------------------------
+
+
+def intersect(a, b):
+    """Intersection of two sorted disjoint lists of closed intervals."""
+    out, i, j = [], 0, 0
+    while i < len(a) and j < len(b):
+        lo, hi = max(a[i][0], b[j][0]), min(a[i][1], b[j][1])
+        if lo <= hi:
+            out.append((lo, hi))
+        if a[i][1] < b[j][1]:
+            i += 1
+        else:
+            j += 1
+    return out
+
+
+def contains(w, t):
+    tol = 1e-9 * max(1.0, abs(t))
+    return w[0] - tol <= t <= w[1] + tol
+
+
+def conflict_table(options, starts, targets):
+    """``table[(i, a, j, b)]`` (``i < j``): nodes option ``a`` of UAV ``i`` shares with
+    option ``b`` of UAV ``j``, a common start or a common target excepted."""
+    table = {}
+    for i, j in itertools.combinations(range(len(options)), 2):
+        for a, oa in enumerate(options[i]):
+            for b, ob in enumerate(options[j]):
+                common = set(oa.nodes.tolist()) & set(ob.nodes.tolist())
+                if starts[i] == starts[j]:
+                    common.discard(starts[i])
+                if targets[i] == targets[j]:
+                    common.discard(targets[i])
+                if common:
+                    table[(i, a, j, b)] = len(common)
+    return table
+
+
+def decider_search(reach, base_cost, hold_cost, table, t0, earliest: bool, seeds=(),
+            budget: int | None = None, conflict_cost: float = math.inf):
+    """One option per UAV minimising (shared nodes, arrival time, cost) lexicographically
+    (``earliest``), or (cost + ``conflict_cost`` per shared node, arrival time).
+
+    ``reach[i][a]`` lists the intervals in which option ``a`` of UAV ``i`` can arrive,
+    ``base_cost[i][a]`` its cost without holding loops and ``hold_cost(i, a, t)`` its cost
+    when arriving at ``t``; ``t0`` is the earliest time every UAV can make. The best of a
+    greedy choice at ``t0`` and the given ``seeds`` (whole assignments) starts a
+    depth-first branch and bound of at most ``budget`` steps.
+    """
+    n = len(reach)
+    budget = budget or (20_000 if n <= 12 else 4_000)
+    # earlier[i][a]: (j, b, shared) for the options of UAVs j < i that option a meets
+    earlier = [[[] for _ in r] for r in reach]
+    for (i, a, j, b), k in table.items():
+        lo, hi = ((i, a), (j, b)) if i < j else ((j, b), (i, a))
+        earlier[hi[0]][hi[1]].append((lo[0], lo[1], k))
+
+    def added(i, a, chosen):
+        return sum(k for j, b, k in earlier[i][a] if chosen[j] == b)
+
+    def fits(i, a, t):
+        return any(contains(w, t) for w in reach[i][a])
+
+    chosen: list[int] = []
+    conf = 0
+    for i in range(n):
+        a = min((a for a in range(len(reach[i])) if fits(i, a, t0)),
+                key=lambda a, i=i: (added(i, a, chosen), hold_cost(i, a, t0), a))
+        conf += added(i, a, chosen)
+        chosen.append(a)
+
+    def key(conf, t, cost):
+        if earliest:
+            return (conf, t, cost)
+        if math.isinf(conflict_cost):
+            return (conf, cost, t)
+        return (cost + conflict_cost * conf, t)
+
+    best = [key(conf, t0, sum(hold_cost(i, a, t0) for i, a in enumerate(chosen))), t0,
+            list(chosen)]
+    for seed in seeds:
+        if any(a is None or not 0 <= a < len(reach[i]) for i, a in enumerate(seed)):
+            continue  # made before this UAV had candidates
+        window = [(t0, math.inf)]
+        for i, a in enumerate(seed):
+            window = intersect(window, reach[i][a])
+        if window:
+            t = window[0][0]
+            k = key(sum(added(i, a, seed) for i, a in enumerate(seed)), t,
+                    sum(hold_cost(i, a, t) for i, a in enumerate(seed)))
+            if k < best[0]:
+                best[:] = [k, t, list(seed)]
+    order = [sorted(range(len(reach[i])), key=lambda a, i=i: (base_cost[i][a], a))
+             for i in range(n)]
+    rest_min = [0.0] * (n + 1)
+    for i in range(n - 1, -1, -1):
+        rest_min[i] = rest_min[i + 1] + min(base_cost[i])
+    steps = [0]
+    stack: list[int] = []
+
+    def dfs(i, conf, window, cost_lb):
+        if steps[0] >= budget:
+            return
+        steps[0] += 1
+        t_lo = window[0][0]
+        if key(conf, t_lo, cost_lb + rest_min[i]) >= best[0]:
+            return
+        if i == n:
+            k = key(conf, t_lo, sum(hold_cost(j, a, t_lo) for j, a in enumerate(stack)))
+            if k < best[0]:
+                best[:] = [k, t_lo, list(stack)]
+            return
+        for a in sorted(order[i], key=lambda a: added(i, a, stack)):
+            w = intersect(window, reach[i][a])
+            if not w:
+                continue
+            stack.append(a)
+            dfs(i + 1, conf + added(i, a, stack), w, cost_lb + base_cost[i][a])
+            stack.pop()
+
+    dfs(0, 0, [(t0, math.inf)], 0.0)
+    return best[2], best[1], best[0][0]

@@ -4,9 +4,11 @@ from __future__ import annotations
 
 import math
 
+import naive
 import numpy as np
 import pytest
 
+from uavplan import coordination as C
 from uavplan.coordination import Option, crossings, decide, intersect, shared_nodes, union
 
 SPEEDS = (200.0, 300.0)
@@ -165,3 +167,80 @@ def test_shared_nodes_and_crossings():
     zigzag = np.array([1, 10, 20, 31, 32, 23])  # (1,0) (0,1) (0,2) (1,3) (2,3) (3,2)
     assert crossings(line, zigzag, nx) == 2
     assert crossings(zigzag, line, nx) == 2
+
+
+# -- the search kernel against its twin ----------------------------------------------------
+
+
+def _random_team(rng):
+    """A small team whose candidates share nodes often: paths drawn from 40 nodes."""
+    n = int(rng.integers(2, 8))
+    starts = rng.integers(0, 4, n)  # common starts and targets happen
+    targets = rng.integers(36, 40, n)
+    options = []
+    for i in range(n):
+        opts = []
+        for _ in range(int(rng.integers(1, 5))):
+            middle = rng.choice(np.arange(4, 36), int(rng.integers(1, 8)), replace=False)
+            nodes = np.concatenate([[starts[i]], middle, [targets[i]]]).astype(np.int64)
+            opts.append(opt(nodes, float(rng.uniform(10, 60)), float(rng.uniform(20, 60))))
+        options.append(opts)
+    speeds = [tuple(sorted(rng.uniform(150, 320, 2))) for _ in range(n)]
+    offsets = [float(x) for x in rng.choice([0.0, 5.0, 12.5], n)]
+    return options, speeds, [0.5] * n, offsets, starts.tolist(), targets.tolist()
+
+
+def _twin_inputs(options, speeds, radii, offsets, allow_hold, fuel_weight):
+    """reach, base cost and hold cost as the decider's search was first written."""
+    direct = [[C._window(o, *speeds[i], offsets[i]) for o in opts]
+              for i, opts in enumerate(options)]
+    reach = []
+    for i, opts in enumerate(options):
+        ways = []
+        for a, o in enumerate(opts):
+            w = [direct[i][a]]
+            if allow_hold:
+                w = union(w + [(C._hold_from(o, speeds[i][1], radii[i], offsets[i]), math.inf)])
+            ways.append(w)
+        reach.append(ways)
+
+    def hold_cost(i, a, t):
+        o = options[i][a]
+        flight = t - offsets[i]
+        if naive.contains(direct[i][a], t):
+            return o.cost
+        v, _ = C._hold_plan(o, *speeds[i], radii[i], flight)
+        return o.cost + fuel_weight * (v * flight / 1000.0 - o.length_km)
+
+    return direct, reach, hold_cost
+
+
+@pytest.mark.parametrize("case", range(60))
+def test_search_and_conflicts_match_the_twin(case):
+    rng = np.random.default_rng(case)
+    options, speeds, radii, offsets, starts, targets = _random_team(rng)
+    allow_hold = case % 3 != 0
+    fuel_weight = 0.25
+    direct, reach, hold_cost = _twin_inputs(options, speeds, radii, offsets, allow_hold,
+                                            fuel_weight)
+    table = naive.conflict_table(options, starts, targets)
+    conf, first = C._conflict_matrix(options, starts, targets)
+    got = {(i, a, j, b): int(conf[first[i] + a, first[j] + b])
+           for i in range(len(options)) for j in range(i + 1, len(options))
+           for a in range(len(options[i])) for b in range(len(options[j]))
+           if conf[first[i] + a, first[j] + b]}
+    assert got == table
+    assert np.array_equal(conf, conf.T)
+    reachable = C._intersect_all([union([w for ws in r for w in ws]) for r in reach])
+    if not reachable:
+        return
+    timing = C._timing(options, speeds, radii, offsets, direct, reach, fuel_weight)
+    seeds = [[int(rng.integers(0, len(o))) for o in options] for _ in range(2)]
+    earliest = case % 2 == 0
+    conflict_cost = [math.inf, 1000.0, 3.0][case % 3]
+    budget = [None, 7, 60][case % 4 % 3]
+    want = naive.decider_search(reach, [[o.cost for o in opts] for opts in options],
+                                hold_cost, table, reachable[0][0], earliest, seeds, budget,
+                                conflict_cost)
+    assert C._search(timing, conf, reachable[0][0], earliest, seeds, budget,
+                     conflict_cost) == (want[0], want[1])

@@ -8,10 +8,11 @@ time in ``[offset_s + L / vmax, offset_s + L / vmin]`` (Eq. 4).
 from __future__ import annotations
 
 import math
-from collections import defaultdict
 from dataclasses import dataclass, field
 
 import numpy as np
+from numba import njit
+from scipy import sparse
 
 __all__ = [
     "Option",
@@ -99,130 +100,279 @@ def _hold_plan(opt, vmin, vmax, radius_km, flight_s) -> tuple[float, tuple[int, 
     return v, (loops, extra / (2.0 * math.pi * loops))
 
 
-def _conflict_table(options, starts, targets):
-    """``table[(i, a, j, b)]`` (``i < j``): nodes option ``a`` of UAV ``i`` shares with
-    option ``b`` of UAV ``j``, a common start or target excepted."""
-    node, uav, opt = [], [], []
-    for i, opts in enumerate(options):
-        for a, o in enumerate(opts):
-            u = np.unique(o.nodes)
-            node.append(u)
-            uav.append(np.full(len(u), i))
-            opt.append(np.full(len(u), a))
-    table: dict[tuple[int, int, int, int], int] = defaultdict(int)
-    if not node:
-        return table
-    node, uav, opt = np.concatenate(node), np.concatenate(uav), np.concatenate(opt)
-    order = np.lexsort((opt, uav, node))
-    node, uav, opt = node[order], uav[order], opt[order]
-    # only nodes used by two UAVs or more matter
-    first = np.concatenate([[True], node[1:] != node[:-1]])
-    group = np.cumsum(first) - 1
-    lo_uav = np.minimum.reduceat(uav, np.flatnonzero(first))
-    hi_uav = np.maximum.reduceat(uav, np.flatnonzero(first))
-    busy = (lo_uav != hi_uav)[group]
-    starts_, targets_ = np.asarray(starts), np.asarray(targets)
-    idx = np.flatnonzero(busy)
-    cuts = np.flatnonzero(np.diff(group[idx])) + 1
-    for at in np.split(idx, cuts) if len(idx) else []:
-        n = int(node[at[0]])
-        who = list(zip(uav[at].tolist(), opt[at].tolist(), strict=True))
-        for x in range(len(who)):
-            i, a = who[x]
-            for y in range(x + 1, len(who)):
-                j, b = who[y]
-                if i == j:
-                    continue
-                if (starts_[i] == starts_[j] == n) or (targets_[i] == targets_[j] == n):
-                    continue
-                table[(i, a, j, b)] += 1
-    return table
+def _conflict_matrix(options, starts, targets) -> tuple[np.ndarray, np.ndarray]:
+    """``(conf, first)``: option ``a`` of UAV ``i`` is row ``first[i] + a``, and
+    ``conf[p, q]`` counts the nodes options ``p`` and ``q`` of two different UAVs share, a
+    common start or a common target excepted (0 within a UAV)."""
+    sizes = [len(o) for o in options]
+    first = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
+    uav = np.repeat(np.arange(len(options)), sizes)
+    nodes = [np.unique(o.nodes) for opts in options for o in opts]
+    if not nodes:
+        return np.zeros((0, 0), dtype=np.int64), first
+    rows = np.repeat(np.arange(len(nodes)), [len(u) for u in nodes])
+    cols = np.concatenate(nodes)
+    incidence = sparse.csr_matrix((np.ones(len(cols), dtype=np.int64), (rows, cols)),
+                                  shape=(len(nodes), int(cols.max()) + 1))
+    conf = (incidence @ incidence.T).toarray()
+    conf[uav[:, None] == uav[None, :]] = 0
+    starts, targets = np.asarray(starts)[uav], np.asarray(targets)[uav]
+    for ends, other in ((starts, None), (targets, starts)):
+        for x in np.unique(ends):
+            idx = np.flatnonzero(ends == x)
+            if len(np.unique(uav[idx])) < 2:
+                continue
+            has = incidence[idx, x].toarray().ravel()
+            excused = np.outer(has, has) * (uav[idx][:, None] != uav[idx][None, :])
+            if other is not None:  # a node that is a common start too is excused once
+                at = other[idx] == x
+                excused[np.outer(at, at)] = 0
+            conf[np.ix_(idx, idx)] -= excused
+    return conf, first
 
 
-def _search(reach, base_cost, hold_cost, table, t0, earliest: bool, seeds=(),
-            budget: int | None = None, conflict_cost: float = math.inf):
+@dataclass(frozen=True)
+class _Timing:
+    """What the search needs to know of every option (row ``first[i] + a``) and UAV."""
+
+    first: np.ndarray  # (n + 1,)
+    direct: np.ndarray  # (options, 2): Eq. 4's window at the option's own speeds
+    reach: np.ndarray  # (options, 2, 2): at most two sorted intervals it can arrive in
+    n_reach: np.ndarray  # (options,)
+    cost: np.ndarray  # (options,)
+    length_km: np.ndarray  # (options,)
+    speeds: np.ndarray  # (n, 2): vmin, vmax
+    offset_s: np.ndarray  # (n,)
+    loop_km: np.ndarray  # (n,): one holding loop at the least radius
+    fuel_weight: float
+
+    def cost_at(self, i: int, a: int, t: float) -> float:
+        """Cost of option ``a`` of UAV ``i`` arriving at ``t`` (holding loops as fuel)."""
+        return float(_cost_at(self.first[i] + a, i, t, self.direct, self.cost,
+                              self.length_km, self.speeds, self.offset_s, self.loop_km,
+                              self.fuel_weight))
+
+
+def _timing(options, speeds_mps, hold_radius_km, offsets_s, direct, reach,
+            fuel_weight) -> _Timing:
+    flat = [(i, a) for i, opts in enumerate(options) for a in range(len(opts))]
+    n_reach = np.array([len(reach[i][a]) for i, a in flat], dtype=np.int64)
+    ways = np.zeros((len(flat), 2, 2))
+    for o, (i, a) in enumerate(flat):
+        ways[o, : n_reach[o]] = reach[i][a]
+    return _Timing(
+        first=np.concatenate([[0], np.cumsum([len(o) for o in options])]).astype(np.int64),
+        direct=np.array([direct[i][a] for i, a in flat], dtype=np.float64).reshape(-1, 2),
+        reach=ways,
+        n_reach=n_reach,
+        cost=np.array([options[i][a].cost for i, a in flat], dtype=np.float64),
+        length_km=np.array([options[i][a].length_km for i, a in flat], dtype=np.float64),
+        speeds=np.array(speeds_mps, dtype=np.float64).reshape(-1, 2),
+        offset_s=np.array(offsets_s, dtype=np.float64),
+        loop_km=np.array([2.0 * math.pi * r for r in hold_radius_km], dtype=np.float64),
+        fuel_weight=float(fuel_weight),
+    )
+
+
+@njit(cache=True)
+def _contains_t(lo, hi, t):
+    tol = 1e-9 * max(1.0, abs(t))
+    return lo - tol <= t <= hi + tol
+
+
+@njit(cache=True)
+def _cost_at(o, i, t, direct, cost, length_km, speeds, offset_s, loop_km, fuel_weight):
+    if _contains_t(direct[o, 0], direct[o, 1], t):
+        return cost[o]
+    flight = t - offset_s[i]
+    v = min(max(speeds[i, 0], (length_km[o] + loop_km[i]) * 1000.0 / flight), speeds[i, 1])
+    return cost[o] + fuel_weight * (v * flight / 1000.0 - length_km[o])
+
+
+@njit(cache=True)
+def _key(mode, conflict_cost, conf, t, cost, out):
+    """The search's lexicographic objective as three numbers (see :func:`_search`)."""
+    if mode == 0:
+        out[0], out[1], out[2] = conf, t, cost
+    elif mode == 1:
+        out[0], out[1], out[2] = conf, cost, t
+    else:
+        out[0], out[1], out[2] = cost + conflict_cost * conf, t, 0.0
+
+
+@njit(cache=True)
+def _less(a, b):
+    for k in range(3):
+        if a[k] < b[k]:
+            return True
+        if a[k] > b[k]:
+            return False
+    return False
+
+
+@njit(cache=True)
+def _branch_and_bound(first, reach, n_reach, base, order, conf, direct, cost, length_km,
+                      speeds, offset_s, loop_km, fuel_weight, t0, mode, conflict_cost, budget,
+                      best_key, best_choice):
+    """Depth-first branch and bound over one option per UAV (see :func:`_search`); UAV
+    ``i``'s options are tried in ``order`` (by cost), those sharing fewest nodes with the
+    choices above first. Improves ``best_key`` / ``best_choice`` in place; returns the
+    best arrival time found, or ``nan`` when nothing beat the given best."""
+    n = len(first) - 1
+    kmax = 0
+    for i in range(n):
+        kmax = max(kmax, first[i + 1] - first[i])
+    rest_min = np.zeros(n + 1)
+    for i in range(n - 1, -1, -1):
+        m = np.inf
+        for o in range(first[i], first[i + 1]):
+            m = min(m, base[o])
+        rest_min[i] = rest_min[i + 1] + m
+    cap = n + 3  # intersecting i unions of at most two intervals leaves at most i + 1
+    win = np.empty((n + 1, cap, 2))
+    n_win = np.zeros(n + 1, dtype=np.int64)
+    cand = np.empty((n, max(kmax, 1)), dtype=np.int64)
+    added = np.empty((n, max(kmax, 1)), dtype=np.int64)
+    pos = np.zeros(n, dtype=np.int64)
+    conf_at = np.zeros(n + 1, dtype=np.int64)
+    cost_at = np.zeros(n + 1)
+    stack = np.zeros(n, dtype=np.int64)
+    key = np.empty(3)
+    best_t = np.nan
+    steps = 0
+    win[0, 0, 0], win[0, 0, 1] = t0, np.inf
+    n_win[0] = 1
+    depth = 0
+    entering = True
+    while depth >= 0 and steps < budget:
+        i = depth
+        if entering:
+            entering = False
+            expand = False
+            steps += 1
+            t_lo = win[i, 0, 0]
+            _key(mode, conflict_cost, conf_at[i], t_lo, cost_at[i] + rest_min[i], key)
+            if _less(key, best_key):
+                if i == n:
+                    total = 0.0
+                    for j in range(n):
+                        total += _cost_at(first[j] + stack[j], j, t_lo, direct, cost,
+                                          length_km, speeds, offset_s, loop_km, fuel_weight)
+                    _key(mode, conflict_cost, conf_at[n], t_lo, total, key)
+                    if _less(key, best_key):
+                        best_key[:] = key
+                        best_choice[:] = stack
+                        best_t = t_lo
+                else:
+                    expand = True
+            if not expand:
+                depth -= 1
+                continue
+            k = first[i + 1] - first[i]
+            for a in range(k):
+                s = 0
+                for j in range(i):
+                    s += conf[first[i] + a, first[j] + stack[j]]
+                added[i, a] = s
+            # options by cost, then stably by the nodes they share with the choices above
+            for r in range(k):
+                a = order[first[i] + r]
+                q = r
+                while q > 0 and added[i, cand[i, q - 1]] > added[i, a]:
+                    cand[i, q] = cand[i, q - 1]
+                    q -= 1
+                cand[i, q] = a
+            pos[i] = 0
+        if pos[i] == first[i + 1] - first[i]:
+            depth -= 1
+            continue
+        a = cand[i, pos[i]]
+        pos[i] += 1
+        o = first[i] + a
+        # the window of the choices so far, intersected with this option's
+        m = 0
+        x = 0
+        y = 0
+        while x < n_win[i] and y < n_reach[o]:
+            lo = max(win[i, x, 0], reach[o, y, 0])
+            hi = min(win[i, x, 1], reach[o, y, 1])
+            if lo <= hi:
+                win[i + 1, m, 0], win[i + 1, m, 1] = lo, hi
+                m += 1
+            if win[i, x, 1] < reach[o, y, 1]:
+                x += 1
+            else:
+                y += 1
+        if m == 0:
+            continue
+        n_win[i + 1] = m
+        stack[i] = a
+        conf_at[i + 1] = conf_at[i] + added[i, a]
+        cost_at[i + 1] = cost_at[i] + base[o]
+        depth = i + 1
+        entering = True
+    return best_t
+
+
+def _search(timing: _Timing, conf, t0, earliest: bool, seeds=(), budget: int | None = None,
+            conflict_cost: float = math.inf):
     """One option per UAV minimising (shared nodes, arrival time, cost) lexicographically
     (``earliest``), or (cost + ``conflict_cost`` per shared node, arrival time).
 
-    ``reach[i][a]`` lists the intervals in which option ``a`` of UAV ``i`` can arrive,
-    ``base_cost[i][a]`` its cost without holding loops and ``hold_cost(i, a, t)`` its cost
-    when arriving at ``t``; ``t0`` is the earliest time every UAV can make. The best of a
-    greedy choice at ``t0`` and the given ``seeds`` (whole assignments) starts a
-    depth-first branch and bound of at most ``budget`` steps.
+    ``conf`` is :func:`_conflict_matrix`'s; ``t0`` the earliest time every UAV can make.
+    The best of a greedy choice at ``t0`` and the given ``seeds`` (whole assignments)
+    starts a depth-first branch and bound (:func:`_branch_and_bound`) of at most
+    ``budget`` steps. Returns the choice and the arrival time.
     """
-    n = len(reach)
+    first = timing.first
+    n = len(first) - 1
     budget = budget or (20_000 if n <= 12 else 4_000)
-    # earlier[i][a]: (j, b, shared) for the options of UAVs j < i that option a meets
-    earlier = [[[] for _ in r] for r in reach]
-    for (i, a, j, b), k in table.items():
-        lo, hi = ((i, a), (j, b)) if i < j else ((j, b), (i, a))
-        earlier[hi[0]][hi[1]].append((lo[0], lo[1], k))
+    mode = 0 if earliest else (1 if math.isinf(conflict_cost) else 2)
 
-    def added(i, a, chosen):
-        return sum(k for j, b, k in earlier[i][a] if chosen[j] == b)
+    def key(c, t, cost):
+        out = np.empty(3)
+        _key(mode, conflict_cost, c, t, cost, out)
+        return out
 
     def fits(i, a, t):
-        return any(_contains(w, t) for w in reach[i][a])
+        o = first[i] + a
+        return any(_contains(timing.reach[o, y], t) for y in range(timing.n_reach[o]))
+
+    def added(i, a, chosen):
+        return int(conf[first[i] + a, first[np.arange(len(chosen))] + chosen].sum()) \
+            if chosen else 0
 
     chosen: list[int] = []
-    conf = 0
+    c = 0
     for i in range(n):
-        a = min((a for a in range(len(reach[i])) if fits(i, a, t0)),
-                key=lambda a, i=i: (added(i, a, chosen), hold_cost(i, a, t0), a))
-        conf += added(i, a, chosen)
+        a = min((a for a in range(first[i + 1] - first[i]) if fits(i, a, t0)),
+                key=lambda a, i=i: (added(i, a, chosen), timing.cost_at(i, a, t0), a))
+        c += added(i, a, chosen)
         chosen.append(a)
-
-    def key(conf, t, cost):
-        if earliest:
-            return (conf, t, cost)
-        if math.isinf(conflict_cost):
-            return (conf, cost, t)
-        return (cost + conflict_cost * conf, t)
-
-    best = [key(conf, t0, sum(hold_cost(i, a, t0) for i, a in enumerate(chosen))), t0,
-            list(chosen)]
+    best_key = key(c, t0, sum(timing.cost_at(i, a, t0) for i, a in enumerate(chosen)))
+    best_t, best_choice = t0, np.array(chosen, dtype=np.int64)
     for seed in seeds:
-        if any(a is None or not 0 <= a < len(reach[i]) for i, a in enumerate(seed)):
+        if any(a is None or not 0 <= a < first[i + 1] - first[i] for i, a in enumerate(seed)):
             continue  # made before this UAV had candidates
         window = [(t0, math.inf)]
         for i, a in enumerate(seed):
-            window = intersect(window, reach[i][a])
+            o = first[i] + a
+            window = intersect(window, [tuple(w) for w in timing.reach[o, :timing.n_reach[o]]])
         if window:
             t = window[0][0]
-            k = key(sum(added(i, a, seed) for i, a in enumerate(seed)), t,
-                    sum(hold_cost(i, a, t) for i, a in enumerate(seed)))
-            if k < best[0]:
-                best[:] = [k, t, list(seed)]
-    order = [sorted(range(len(reach[i])), key=lambda a, i=i: (base_cost[i][a], a))
-             for i in range(n)]
-    rest_min = [0.0] * (n + 1)
-    for i in range(n - 1, -1, -1):
-        rest_min[i] = rest_min[i + 1] + min(base_cost[i])
-    steps = [0]
-    stack: list[int] = []
-
-    def dfs(i, conf, window, cost_lb):
-        if steps[0] >= budget:
-            return
-        steps[0] += 1
-        t_lo = window[0][0]
-        if key(conf, t_lo, cost_lb + rest_min[i]) >= best[0]:
-            return
-        if i == n:
-            k = key(conf, t_lo, sum(hold_cost(j, a, t_lo) for j, a in enumerate(stack)))
-            if k < best[0]:
-                best[:] = [k, t_lo, list(stack)]
-            return
-        for a in sorted(order[i], key=lambda a: added(i, a, stack)):
-            w = intersect(window, reach[i][a])
-            if not w:
-                continue
-            stack.append(a)
-            dfs(i + 1, conf + added(i, a, stack), w, cost_lb + base_cost[i][a])
-            stack.pop()
-
-    dfs(0, 0, [(t0, math.inf)], 0.0)
-    return best[2], best[1], best[0][0]
+            k = key(sum(added(i, a, seed[:i]) for i, a in enumerate(seed)), t,
+                    sum(timing.cost_at(i, a, t) for i, a in enumerate(seed)))
+            if _less(k, best_key):
+                best_key, best_t, best_choice = k, t, np.array(seed, dtype=np.int64)
+    order = np.concatenate([np.argsort(timing.cost[first[i]:first[i + 1]], kind="stable")
+                            for i in range(n)]).astype(np.int64)
+    t = _branch_and_bound(first, timing.reach, timing.n_reach, timing.cost, order, conf,
+                          timing.direct, timing.cost, timing.length_km, timing.speeds,
+                          timing.offset_s, timing.loop_km, timing.fuel_weight, t0, mode,
+                          conflict_cost, budget, best_key, best_choice)
+    if not math.isnan(t):
+        best_t = t
+    return [int(a) for a in best_choice], float(best_t)
 
 
 def decide(
@@ -258,7 +408,8 @@ def decide(
     live = [i for i in range(n) if options[i]]
     if len(live) < n:
         return _without_infeasible(live, options, speeds_mps, hold_radius_km, offsets_s,
-                                   starts, targets, allow_hold, fuel_weight, eta, seeds)
+                                   starts, targets, allow_hold, fuel_weight, eta, seeds,
+                                   conflict_cost)
     direct = [[_window(o, *speeds_mps[i], offsets_s[i]) for o in opts]
               for i, opts in enumerate(options)]
     windows = [union(w) for w in direct]
@@ -277,37 +428,31 @@ def decide(
     if not reachable:
         return _closest(options, speeds_mps, offsets_s, windows, common)
 
+    timing = _timing(options, speeds_mps, hold_radius_km, offsets_s, direct, reach,
+                     fuel_weight)
+
     def plan_at(i, a, t):
-        """(speed, hold or None, cost) of option ``a`` of UAV ``i`` arriving at ``t``."""
+        """(speed, hold or None) of option ``a`` of UAV ``i`` arriving at ``t``."""
         o = options[i][a]
         vmin, vmax = speeds_mps[i]
         flight = t - offsets_s[i]
         if _contains(direct[i][a], t):
-            return min(max(o.length_km * 1000.0 / flight, vmin), vmax), None, o.cost
-        v, loops = _hold_plan(o, vmin, vmax, hold_radius_km[i], flight)
-        return v, loops, o.cost + fuel_weight * (v * flight / 1000.0 - o.length_km)
+            return min(max(o.length_km * 1000.0 / flight, vmin), vmax), None
+        return _hold_plan(o, vmin, vmax, hold_radius_km[i], flight)
 
-    table = _conflict_table(options, starts, targets)
-    chosen, t, _ = _search(
-        reach,
-        [[o.cost for o in opts] for opts in options],
-        lambda i, a, t: plan_at(i, a, t)[2],
-        table,
-        reachable[0][0],
-        earliest=eta == "earliest",
-        seeds=seeds,
-        conflict_cost=conflict_cost,
-    )
+    conf, first = _conflict_matrix(options, starts, targets)
+    chosen, t = _search(timing, conf, reachable[0][0], earliest=eta == "earliest",
+                        seeds=seeds, conflict_cost=conflict_cost)
     speeds: list[float | None] = []
     holds: list[tuple[int, float] | None] = []
     for i, a in enumerate(chosen):
-        v, hold, _ = plan_at(i, a, t)
+        v, hold = plan_at(i, a, t)
         speeds.append(v)
         holds.append(hold)
     pairs = []
     for i in range(n):
         for j in range(i + 1, n):
-            k = table.get((i, chosen[i], j, chosen[j]), 0)
+            k = int(conf[first[i] + chosen[i], first[j] + chosen[j]])
             if k:
                 pairs.append((i, j, k))
     status = "hold" if any(holds) else "ok"
@@ -315,7 +460,7 @@ def decide(
 
 
 def _without_infeasible(live, options, speeds_mps, hold_radius_km, offsets_s, starts, targets,
-                        allow_hold, fuel_weight, eta, seeds) -> Decision:
+                        allow_hold, fuel_weight, eta, seeds, conflict_cost) -> Decision:
     """Coordinate the UAVs that have candidates; the others get no choice."""
     n = len(options)
     if not live:
@@ -327,7 +472,8 @@ def _without_infeasible(live, options, speeds_mps, hold_radius_km, offsets_s, st
 
     sub = decide(pick(options), pick(speeds_mps), pick(hold_radius_km), pick(offsets_s),
                  pick(starts), pick(targets), allow_hold, fuel_weight, eta,
-                 [pick(s) for s in seeds if all(s[i] is not None for i in live)])
+                 [pick(s) for s in seeds if all(s[i] is not None for i in live)],
+                 conflict_cost)
 
     def spread(values, empty):
         out = [empty] * n
