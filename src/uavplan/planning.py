@@ -16,7 +16,7 @@ from . import exact
 from .aco import AntColonies
 from .aco import _kernels as K
 from .aco.colony import threads_for
-from .coordination import Option, decide, shared_nodes, team_conflicts
+from .coordination import Option, decide, team_conflicts
 from .mesh import MARGIN_SHARE, Mesh, turn_steps
 from .results import Candidate, TeamPlan, UavPlan
 from .scenario import Scenario, Uav
@@ -139,6 +139,27 @@ def _offer(mesh, cands: list, path, departure, uav) -> tuple[int, bool]:
     return len(cands) - 1, True
 
 
+class _Occupancy:
+    """The nodes of some paths, to ask whether another path shares one with them (a
+    common first node or a common last node excepted, as in :func:`team_conflicts`)."""
+
+    def __init__(self, n_nodes: int) -> None:
+        self.through = np.zeros(n_nodes, dtype=np.int64)
+        self.first = np.zeros(n_nodes, dtype=np.int64)
+        self.last = np.zeros(n_nodes, dtype=np.int64)
+
+    def add(self, nodes: np.ndarray) -> None:
+        self.through[np.unique(nodes)] += 1
+        self.first[nodes[0]] += 1
+        self.last[nodes[-1]] += 1
+
+    def meets(self, nodes: np.ndarray) -> bool:
+        u = np.unique(nodes)
+        shared = self.through[u] - (u == nodes[0]) * self.first[u] \
+            - (u == nodes[-1]) * self.last[u]
+        return bool((shared > 0).any())
+
+
 def _reroute(mesh, i, choice, cands, departures, targets, turn) -> np.ndarray:
     """UAV ``i``'s best path avoiding the nodes the other UAVs have chosen."""
     blocked = np.zeros(mesh.n_nodes, dtype=np.bool_)
@@ -245,18 +266,17 @@ def plan_team(
         # higher-priority one around the paths chosen so far
         choice = list(decision.choice)
         added = False
-        for r, i in enumerate(order):
+        above = _Occupancy(mesh.n_nodes)
+        for i in order:
             if choice[i] is None:
                 continue
-            nodes_i = cands[i][choice[i]].nodes
-            if not any(shared_nodes(nodes_i, cands[j][choice[j]].nodes)
-                       for j in order[:r] if choice[j] is not None):
-                continue
-            path = _reroute(mesh, i, choice, cands, departures, targets, turn)
-            if len(path):
-                k, new = _offer(mesh, cands[i], path, departures[i], uavs[i])
-                choice[i] = k
-                added |= new
+            if above.meets(cands[i][choice[i]].nodes):
+                path = _reroute(mesh, i, choice, cands, departures, targets, turn)
+                if len(path):
+                    k, new = _offer(mesh, cands[i], path, departures[i], uavs[i])
+                    choice[i] = k
+                    added |= new
+            above.add(cands[i][choice[i]].nodes)
         if not added:
             break
         seeds.append(choice)
