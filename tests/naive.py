@@ -281,6 +281,22 @@ def node_cost_to_go(neighbor, cost, target, blocked=None):
     return np.array(dist)
 
 
+def can_reach(neighbor, cost, start, target, blocked):
+    """Breadth-first search over finite-cost moves, blocked nodes (not the target) closed."""
+    seen, frontier = {int(start)}, [int(start)]
+    while frontier:
+        v = frontier.pop()
+        if v == target:
+            return True
+        for d in range(8):
+            u = int(neighbor[v, d])
+            if u >= 0 and u not in seen and cost[v, d] < math.inf \
+                    and (not blocked[u] or u == target):
+                seen.add(u)
+                frontier.append(u)
+    return False
+
+
 def brute_force_optimum(neighbor, cost, start, head, target, turn, blocked=None):
     """Cheapest simple turn-constrained path, by depth-first search over all of them.
 

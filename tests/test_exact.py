@@ -8,6 +8,7 @@ import naive
 import numpy as np
 import pytest
 
+from uavplan.aco import _kernels as K
 from uavplan.exact import optimal_path, prioritized
 from uavplan.mesh import Mesh
 from uavplan.threats import ThreatDisc
@@ -56,6 +57,22 @@ def test_exact_matches_brute_force_around_blocked_nodes(turn):
         blocked[rng.choice(mesh.n_nodes, 6, replace=False)] = True
         blocked[[start, target]] = False
         _check_optimal(mesh, start, int(rng.integers(-1, 8)), target, turn, blocked)
+
+
+def test_can_reach_matches_twin():
+    """The connectivity test that spares a hopeless search agrees with a plain search, on
+    masks dense enough to wall targets in."""
+    walled = 0
+    for seed in range(30):
+        mesh, start, target, rng = _random_case(8, 500 + seed)
+        blocked = rng.random(mesh.n_nodes) < 0.4
+        blocked[start] = False
+        got = K.can_reach(mesh.neighbor, mesh.cost, start, target, blocked)
+        assert got == naive.can_reach(mesh.neighbor, mesh.cost, start, target, blocked)
+        if not got:
+            walled += 1
+            assert len(optimal_path(mesh, start, -1, target, 2, blocked)) == 0
+    assert 0 < walled < 30
 
 
 def test_turning_back_without_revisiting_the_start():

@@ -32,6 +32,8 @@ def optimal_path(mesh, start, heading, target, turn, blocked=None) -> np.ndarray
         return np.array([start], dtype=np.int64)
     if blocked is None:
         blocked = np.zeros(mesh.n_nodes, dtype=np.bool_)
+    elif not K.can_reach(mesh.neighbor, mesh.cost, start, target, blocked):
+        return np.empty(0, dtype=np.int64)
     path = K.astar_path(mesh.neighbor, mesh.cost, mesh.nx, mesh.spacing_km,
                         1.0 - mesh.threat_weight, start, int(heading), target, turn, blocked)
     if len(path) == 0 or len(np.unique(path)) == len(path):

@@ -534,6 +534,33 @@ def node_cost_to_go_many(neighbor, cost, targets, blocked):
 
 
 @njit(cache=True)
+def can_reach(neighbor, cost, start, target, blocked):
+    """Whether ``target`` can be reached from ``start`` at all, turns ignored, without
+    entering a ``blocked`` node (the target excepted): a cheap test before a search that
+    would otherwise exhaust every (node, heading) state to prove it cannot."""
+    n = neighbor.shape[0]
+    seen = np.zeros(n, dtype=np.bool_)
+    queue = np.empty(n, dtype=np.int64)
+    queue[0] = start
+    seen[start] = True
+    head = 0
+    tail = 1
+    while head < tail:
+        v = queue[head]
+        head += 1
+        if v == target:
+            return True
+        for d in range(8):
+            u = neighbor[v, d]
+            if u < 0 or seen[u] or not cost[v, d] < np.inf or (blocked[u] and u != target):
+                continue
+            seen[u] = True
+            queue[tail] = u
+            tail += 1
+    return False
+
+
+@njit(cache=True)
 def astar_path(neighbor, cost, nx, spacing, fuel_weight, start, head, target, turn, blocked):
     """The cheapest turn-constrained path ``start -> target``: :func:`_reverse_search`
     with ``start``. Returns the nodes (empty when the target cannot be reached);
