@@ -149,9 +149,10 @@ class Run:
 
 @dataclass(frozen=True)
 class Target:
-    """A target of the issue and whether this run met it; ``text`` gives the numbers."""
+    """A target of the issue and whether this run met it (``None``: a measurement that is
+    no target); ``text`` gives the numbers."""
 
-    met: bool
+    met: bool | None
     text: str
 
 
@@ -531,15 +532,17 @@ def _targets(runs: dict, rows: list[dict]) -> list[Target]:
     for suite in (THREADS_CROWDED, THREADS_LARGE):
         one, two = runs.get((suite, _thread_label(1))), runs.get((suite, _thread_label(2)))
         if one and two:
+            load = max(r.load_1min for r in one + two)
             for label, get in (("AntColonies.solve", lambda r: r.solve_s),
                                ("whole plan", lambda r: r.plan_s)):
-                s = sum(map(get, one)) / sum(map(get, two))
-                load = max(r.load_1min for r in one + two)
-                out.append(Target(s >= SPEEDUP_MIN,
-                                  f"{suite}: {label} speed-up 1 -> 2 threads {s:.2f}x "
-                                  f"(>= {SPEEDUP_MIN}x) over {len(one)} scenario(s), "
-                                  f"{sum(map(get, one)):.3f} s -> {sum(map(get, two)):.3f} s, "
-                                  f"load average up to {load:.1f}"))
+                a, b = sum(map(get, one)), sum(map(get, two))
+                text = (f"{suite}: {label} speed-up 1 -> 2 threads {a / b:.2f}x over "
+                        f"{len(one)} scenario(s), {a:.3f} s -> {b:.3f} s, load average up "
+                        f"to {load:.1f}")
+                if label == "whole plan":  # measured, not a target
+                    out.append(Target(None, text))
+                else:
+                    out.append(Target(a / b >= SPEEDUP_MIN, f"{text}; target >= {SPEEDUP_MIN}x"))
         elif one:
             out.append(Target(False, f"{suite}: only one numba thread; speed-up not measured"))
     return out

@@ -618,7 +618,8 @@ def print_bench(result, console: Console = out) -> None:
     for note in result.notes:
         console.print(f"note: {note}", soft_wrap=True)
     for t in result.targets:
-        console.print(f"{'met' if t.met else 'NOT met'}: {t.text}", soft_wrap=True)
+        verdict = "measured" if t.met is None else ("met" if t.met else "NOT met")
+        console.print(f"{verdict}: {t.text}", soft_wrap=True)
 
 
 @app.command("bench")

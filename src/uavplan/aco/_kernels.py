@@ -311,6 +311,16 @@ def keep_candidates(paths, lens, costs, cand_paths, cand_lens, cand_costs):
 
 
 @njit(cache=True, parallel=True)
+def fill(tau_e, tau_p, value):
+    """Set every pheromone to ``value``, colonies in parallel (so are the first touches of
+    freshly allocated pages)."""
+    v = np.float32(value)
+    for c in prange(tau_e.shape[0]):
+        tau_e[c] = v
+        tau_p[c] = v
+
+
+@njit(cache=True, parallel=True)
 def colony_iteration(neighbor, cost, nx, spacing, starts, heads, targets, heuristic, ctg,
                      ctg_slot, eps, tau_e, tau_p, point_total, n_uav, alpha, beta, turn, seed,
                      visited, stamp0, paths, lens, costs, cand_paths, cand_lens, cand_costs,

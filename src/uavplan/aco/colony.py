@@ -134,8 +134,9 @@ class AntColonies:
     def _pheromone(self, n_col: int, n_nodes: int) -> tuple[np.ndarray, np.ndarray]:
         te, tp = self.tau_edge_, self.tau_point_
         if te is None or te.shape != (n_col, n_nodes, 8):
-            te = np.full((n_col, n_nodes, 8), self.tau_max, dtype=np.float32)
-            tp = np.full((n_col, n_nodes), self.tau_max, dtype=np.float32)
+            te = np.empty((n_col, n_nodes, 8), dtype=np.float32)
+            tp = np.empty((n_col, n_nodes), dtype=np.float32)
+            K.fill(te, tp, self.tau_max)
             self.tau_edge_, self.tau_point_ = te, tp
         return te, tp
 
