@@ -11,6 +11,7 @@ from __future__ import annotations
 import json
 import math
 
+import pytest
 import yaml
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
@@ -148,3 +149,16 @@ def test_found_an_unknown_key_with_a_newline_stays_on_one_line():
         assert str(e) == 'fuzz.yaml: uavs[0]."\\n": unknown key'
     else:
         raise AssertionError("an unknown key must be refused")
+
+
+@pytest.mark.parametrize(("spacing", "width"), [(1e-300, 8.0), (1e-300, 1e300), (1.0, 1e300)])
+def test_found_a_tiny_spacing_gives_a_short_message(spacing, width):
+    """Hypothesis found spacing_km 1e-300: the node count was printed with 600 digits (and
+    an infinite one would have overflowed)."""
+    data = json.loads(json.dumps(VALID))
+    data["region"].update(spacing_km=spacing, width_km=width)
+    with pytest.raises(ScenarioError) as err:
+        parse_scenario(data, "fuzz.yaml")
+    text = str(err.value)
+    assert text.startswith("fuzz.yaml: region: ") and "more than 2,000,000" in text
+    assert len(text) < 200

@@ -66,10 +66,13 @@ class Region(_Model):
             cells = getattr(self, name) / self.spacing_km
             if cells < 1:
                 raise ValueError(f"{name} must be at least spacing_km ({self.spacing_km})")
-        if self.n_nodes > MAX_NODES:
+        # in floats: a tiny spacing must give a message, not an overflow
+        nodes = (self.width_km / self.spacing_km + 1) * (self.height_km / self.spacing_km + 1)
+        if not nodes <= 2 * MAX_NODES or self.n_nodes > MAX_NODES:
+            count = f"about {nodes:.4g}" if math.isfinite(nodes) else "far too many"
             raise ValueError(
                 f"a {self.width_km:g} x {self.height_km:g} km region at spacing_km "
-                f"{self.spacing_km:g} has {self.n_nodes} mesh nodes, more than {MAX_NODES}"
+                f"{self.spacing_km:g} has {count} mesh nodes, more than {MAX_NODES:,}"
             )
         return self
 
