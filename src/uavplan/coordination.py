@@ -12,7 +12,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from numba import njit
-from scipy import sparse
 
 __all__ = [
     "Option",
@@ -106,29 +105,41 @@ def _conflict_matrix(options, starts, targets) -> tuple[np.ndarray, np.ndarray]:
     common start or a common target excepted (0 within a UAV)."""
     sizes = [len(o) for o in options]
     first = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
-    uav = np.repeat(np.arange(len(options)), sizes)
     nodes = [np.unique(o.nodes) for opts in options for o in opts]
-    if not nodes:
-        return np.zeros((0, 0), dtype=np.int64), first
-    rows = np.repeat(np.arange(len(nodes)), [len(u) for u in nodes])
-    cols = np.concatenate(nodes)
-    incidence = sparse.csr_matrix((np.ones(len(cols), dtype=np.int64), (rows, cols)),
-                                  shape=(len(nodes), int(cols.max()) + 1))
-    conf = (incidence @ incidence.T).toarray()
-    conf[uav[:, None] == uav[None, :]] = 0
-    starts, targets = np.asarray(starts)[uav], np.asarray(targets)[uav]
-    for ends, other in ((starts, None), (targets, starts)):
-        for x in np.unique(ends):
-            idx = np.flatnonzero(ends == x)
-            if len(np.unique(uav[idx])) < 2:
-                continue
-            has = incidence[idx, x].toarray().ravel()
-            excused = np.outer(has, has) * (uav[idx][:, None] != uav[idx][None, :])
-            if other is not None:  # a node that is a common start too is excused once
-                at = other[idx] == x
-                excused[np.outer(at, at)] = 0
-            conf[np.ix_(idx, idx)] -= excused
+    conf = np.zeros((len(nodes), len(nodes)), dtype=np.int64)
+    if nodes:
+        node = np.concatenate(nodes).astype(np.int64)
+        opt = np.repeat(np.arange(len(nodes)), [len(u) for u in nodes])
+        order = np.argsort(node, kind="stable")
+        _count_shared(node[order], opt[order], np.repeat(np.arange(len(options)), sizes),
+                      np.asarray(starts, dtype=np.int64), np.asarray(targets, dtype=np.int64),
+                      conf)
     return conf, first
+
+
+@njit(cache=True)
+def _count_shared(node, opt, uav, starts, targets, conf):
+    """Add one to ``conf[p, q]`` and ``conf[q, p]`` for every node options ``p`` and ``q``
+    of different UAVs both pass, unless it is their common start or common target;
+    ``node`` sorted, ``opt`` the option of each entry."""
+    lo = 0
+    while lo < len(node):
+        hi = lo + 1
+        while hi < len(node) and node[hi] == node[lo]:
+            hi += 1
+        n = node[lo]
+        for x in range(lo, hi):
+            p = opt[x]
+            i = uav[p]
+            for y in range(x + 1, hi):
+                q = opt[y]
+                j = uav[q]
+                if i == j or (starts[i] == n and starts[j] == n) \
+                        or (targets[i] == n and targets[j] == n):
+                    continue
+                conf[p, q] += 1
+                conf[q, p] += 1
+        lo = hi
 
 
 @dataclass(frozen=True)

@@ -120,8 +120,9 @@ def priority_order(mesh, starts, targets) -> list[int]:
     return sorted(range(len(starts)), key=lambda i: (-dist[i], i))
 
 
-def prioritized(mesh, starts, heads, targets, turn: int) -> list[np.ndarray]:
-    """Plan UAVs optimally one after another, each avoiding the nodes of those before it.
+def prioritized(mesh, starts, heads, targets, turn: int, order=None) -> list[np.ndarray]:
+    """Plan UAVs optimally one after another (in ``order``, by default
+    :func:`priority_order`'s), each avoiding the nodes of those before it.
 
     The nodes of already-planned UAVs are forbidden, except common starts and common
     targets; so are the starts and targets of the UAVs still to come, which they cannot
@@ -134,7 +135,7 @@ def prioritized(mesh, starts, heads, targets, turn: int) -> list[np.ndarray]:
     ends[np.asarray(starts, dtype=np.int64)] = True
     ends[np.asarray(targets, dtype=np.int64)] = True
     paths: list[np.ndarray] = [np.empty(0, dtype=np.int64)] * len(starts)
-    for i in priority_order(mesh, starts, targets):
+    for i in priority_order(mesh, starts, targets) if order is None else order:
         path = np.empty(0, dtype=np.int64)
         for mask in (blocked | ends, blocked.copy()):
             mask[int(starts[i])] = False

@@ -139,6 +139,13 @@ def _offer(mesh, cands: list, path, departure, uav) -> tuple[int, bool]:
     return len(cands) - 1, True
 
 
+#: While nodes are still shared, the repair also offers the prioritized plans that put
+#: each of the ``EXTRA_ORDERS`` UAVs sharing most first, and last, for teams of at most
+#: ``EXTRA_ORDERS_UAVS`` UAVs (each plan is one exact search per UAV).
+EXTRA_ORDERS = 4
+EXTRA_ORDERS_UAVS = 12
+
+
 class _Occupancy:
     """The nodes of some paths, to ask whether another path shares one with them (a
     common first node or a common last node excepted, as in :func:`team_conflicts`)."""
@@ -227,6 +234,9 @@ def plan_team(
     ]
     seeds: list[list[int]] = []
 
+    def late() -> bool:
+        return deadline is not None and time.perf_counter() > deadline
+
     def decide_now():
         return decide(
             [[Option(c.nodes, c.planning_cost, c.trajectory.length_km)
@@ -258,9 +268,7 @@ def plan_team(
     order = exact.priority_order(mesh, [d.node for d in departures], targets)
     conflicted = bool(decision.conflicts)
     for _ in range(min(len(uavs), 3) if repair else 0):
-        if not decision.conflicts or decision.eta_s is None:
-            break
-        if deadline is not None and time.perf_counter() > deadline:
+        if not decision.conflicts or decision.eta_s is None or late():
             break
         # prioritized repair: in priority order, reroute each UAV that shares nodes with a
         # higher-priority one around the paths chosen so far
@@ -281,14 +289,29 @@ def plan_team(
             break
         seeds.append(choice)
         decision = decide_now()
-    if repair and conflicted and (deadline is None or time.perf_counter() < deadline):
-        # the prioritized plan is one more candidate per UAV
+    if repair and conflicted and not late():
+        # the prioritized plan is one more candidate per UAV, and where nodes are still
+        # shared, so are prioritized plans in other orders
         heads = [d.heading for d in departures]
         starts = [d.node for d in departures]
-        paths = exact.prioritized(mesh, starts, heads, targets, turn)
-        seeds.append([_offer(mesh, cands[i], q, departures[i], uavs[i])[0] if len(q) else None
-                      for i, q in enumerate(paths)])
+
+        def offer_prioritized(by):
+            paths = exact.prioritized(mesh, starts, heads, targets, turn, by)
+            seeds.append([_offer(mesh, cands[i], q, departures[i], uavs[i])[0]
+                          if len(q) else None for i, q in enumerate(paths)])
+
+        offer_prioritized(order)
         decision = decide_now()
+        if decision.conflicts and len(uavs) <= EXTRA_ORDERS_UAVS:
+            shared = np.zeros(len(uavs))
+            for i, j, k in decision.conflicts:
+                shared[[i, j]] += k
+            for f in np.argsort(-shared, kind="stable")[:min(EXTRA_ORDERS, (shared > 0).sum())]:
+                rest = [k for k in order if k != f]
+                for by in ([int(f), *rest], [*rest, int(f)]):
+                    if not late():
+                        offer_prioritized(by)
+            decision = decide_now()
 
     plans = []
     for i, u in enumerate(uavs):
