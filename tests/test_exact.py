@@ -101,3 +101,23 @@ def test_prioritized_paths_are_flyable_and_disjoint(paper, paper_mesh):
     for i in range(3):
         for j in range(i + 1, 3):
             assert not set(paths[i].tolist()) & set(paths[j].tolist())
+
+
+def test_prioritized_follows_the_order_given():
+    """Two UAVs on the two diagonals: the first in the order flies its own optimum (the
+    other's start and target aside), the second goes round its path."""
+    mesh = Mesh(12, 12, 1.0, [], 0.75)
+    starts = [mesh.node_at(0, 0), mesh.node_at(0, 12)]
+    targets = [mesh.node_at(12, 12), mesh.node_at(12, 0)]
+    heads = [-1, -1]
+    for first, second in ((0, 1), (1, 0)):
+        paths = prioritized(mesh, starts, heads, targets, 1, [first, second])
+        ends = np.zeros(mesh.n_nodes, dtype=np.bool_)
+        ends[[starts[second], targets[second]]] = True
+        assert paths[first].tolist() == optimal_path(mesh, starts[first], -1, targets[first], 1,
+                                                     ends).tolist()
+        assert len(paths[first]) == 13  # the diagonal
+        assert not set(paths[0].tolist()) & set(paths[1].tolist())
+        alone = optimal_path(mesh, starts[second], -1, targets[second], 1)
+        assert naive.path_cost(mesh.cost, paths[second], mesh.nx) > \
+            naive.path_cost(mesh.cost, alone, mesh.nx)

@@ -10,9 +10,10 @@ import numpy as np
 import pytest
 from conftest import cost_to_go_tables, scenario_from, with_planner
 
+from uavplan import planning
 from uavplan.aco import AntColonies
 from uavplan.exact import optimal_path
-from uavplan.generate import crossing_scenario
+from uavplan.generate import crossing_scenario, random_scenario
 from uavplan.mesh import Mesh, turn_steps
 from uavplan.planning import Departure, plan_team
 
@@ -201,3 +202,17 @@ def test_conflicts_reported_on_a_crowded_scenario(seed, algorithm):
         assert named.get((plan.uavs[i].id, plan.uavs[j].id), 0) == k
     if algorithm == "exact":  # independent optima through the centre: conflicts to name
         assert plan.shared_nodes > 0 and plan.conflict_pairs
+
+
+def test_other_priority_orders_clear_shared_nodes(monkeypatch):
+    """Regression (bench random suite, scenario 28): after the reroutes and the prioritized
+    plan two UAVs still shared 10 nodes; a prioritized plan with one of them put first or
+    last shares none and costs less, and the repair now offers it."""
+    sc = random_scenario(28, uavs=(2, 6), threats=(4, 10))
+    with_orders = plan_team(sc, seed=28)
+    monkeypatch.setattr(planning, "EXTRA_ORDERS_UAVS", 0)
+    without = plan_team(sc, seed=28)
+    assert without.shared_nodes > 0
+    assert with_orders.shared_nodes == 0
+    cost = [sum(u.chosen.planning_cost for u in p.uavs) for p in (with_orders, without)]
+    assert cost[0] < cost[1] + sc.planner.conflict_cost * without.shared_nodes
