@@ -18,7 +18,7 @@ __all__ = ["optimal_path", "prioritized", "priority_order", "BNB_BUDGET"]
 
 #: Node expansions the simple-path branch and bound may spend when the best walk revisits
 #: a node; past it the best simple path found so far is returned, its optimality unproven.
-BNB_BUDGET = 200_000
+BNB_BUDGET = 20_000
 
 
 def optimal_path(mesh, start, heading, target, turn, blocked=None) -> np.ndarray:
