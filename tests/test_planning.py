@@ -205,10 +205,11 @@ def test_conflicts_reported_on_a_crowded_scenario(seed, algorithm):
 
 
 def test_other_priority_orders_clear_shared_nodes(monkeypatch):
-    """Regression (bench random suite, scenario 28): after the reroutes and the prioritized
-    plan two UAVs still shared 10 nodes; a prioritized plan with one of them put first or
-    last shares none and costs less, and the repair now offers it."""
-    sc = random_scenario(28, uavs=(2, 6), threats=(4, 10))
+    """Regression (bench random suite, scenario 28, a shared node at 1000): after the
+    reroutes and the prioritized plan two UAVs still shared 10 nodes; a prioritized plan
+    with one of them put first or last shares none and costs less, and the repair now
+    offers it."""
+    sc = with_planner(random_scenario(28, uavs=(2, 6), threats=(4, 10)), conflict_cost=1000)
     with_orders = plan_team(sc, seed=28)
     monkeypatch.setattr(planning, "EXTRA_ORDERS_UAVS", 0)
     without = plan_team(sc, seed=28)

@@ -167,9 +167,9 @@ class Planner(_Model):
     to arrive together when their arrival windows do not meet. ``eta: earliest`` is the
     paper's ETA rule (``T_a = min S``); ``cheapest`` (the default)
     puts the team's total cost first and takes the earliest time that set can make.
-    ``conflict_cost`` is what one node shared by two UAVs counts in that total (1000, as
-    much as a km inside a threat with the default keep-out term, or 4000 km of extra
-    path); the ``earliest`` rule avoids shared nodes at any price.
+    ``conflict_cost`` is what one node shared by two UAVs counts in that total (2000: as
+    much as a km inside a threat for each of the two, with the default keep-out term, or
+    8000 km of extra path); the ``earliest`` rule avoids shared nodes at any price.
     """
 
     algorithm: Algorithm = "aco"
@@ -189,7 +189,7 @@ class Planner(_Model):
     repair: bool = True
     hold: bool = True
     eta: Literal["cheapest", "earliest"] = "cheapest"
-    conflict_cost: float = Field(1000.0, gt=0)
+    conflict_cost: float = Field(2000.0, gt=0)
     time_limit_s: PositiveFloat | None = None
 
     @field_validator("max_turn_deg")
