@@ -186,14 +186,14 @@ def _timing(options, speeds_mps, hold_radius_km, offsets_s, direct, reach,
 
 
 @njit(cache=True)
-def _contains_t(lo, hi, t):
+def _contains(lo, hi, t):
     tol = 1e-9 * max(1.0, abs(t))
     return lo - tol <= t <= hi + tol
 
 
 @njit(cache=True)
 def _cost_at(o, i, t, direct, cost, length_km, speeds, offset_s, loop_km, fuel_weight):
-    if _contains_t(direct[o, 0], direct[o, 1], t):
+    if _contains(direct[o, 0], direct[o, 1], t):
         return cost[o]
     flight = t - offset_s[i]
     v = min(max(speeds[i, 0], (length_km[o] + loop_km[i]) * 1000.0 / flight), speeds[i, 1])
@@ -222,9 +222,9 @@ def _less(a, b):
 
 
 @njit(cache=True)
-def _branch_and_bound(first, reach, n_reach, base, order, conf, direct, cost, length_km,
-                      speeds, offset_s, loop_km, fuel_weight, t0, mode, conflict_cost, budget,
-                      best_key, best_choice):
+def _branch_and_bound(first, reach, n_reach, order, conf, direct, cost, length_km, speeds,
+                      offset_s, loop_km, fuel_weight, t0, mode, conflict_cost, budget, best_key,
+                      best_choice):
     """Depth-first branch and bound over one option per UAV (see :func:`_search`); UAV
     ``i``'s options are tried in ``order`` (by cost), those sharing fewest nodes with the
     choices above first. Improves ``best_key`` / ``best_choice`` in place; returns the
@@ -237,7 +237,7 @@ def _branch_and_bound(first, reach, n_reach, base, order, conf, direct, cost, le
     for i in range(n - 1, -1, -1):
         m = np.inf
         for o in range(first[i], first[i + 1]):
-            m = min(m, base[o])
+            m = min(m, cost[o])
         rest_min[i] = rest_min[i + 1] + m
     cap = n + 3  # intersecting i unions of at most two intervals leaves at most i + 1
     win = np.empty((n + 1, cap, 2))
@@ -319,7 +319,7 @@ def _branch_and_bound(first, reach, n_reach, base, order, conf, direct, cost, le
         n_win[i + 1] = m
         stack[i] = a
         conf_at[i + 1] = conf_at[i] + added[i, a]
-        cost_at[i + 1] = cost_at[i] + base[o]
+        cost_at[i + 1] = cost_at[i] + cost[o]
         depth = i + 1
         entering = True
     return best_t
@@ -347,7 +347,7 @@ def _search(timing: _Timing, conf, t0, earliest: bool, seeds=(), budget: int | N
 
     def fits(i, a, t):
         o = first[i] + a
-        return any(_contains(timing.reach[o, y], t) for y in range(timing.n_reach[o]))
+        return any(_contains(*timing.reach[o, y], t) for y in range(timing.n_reach[o]))
 
     def added(i, a, chosen):
         return int(conf[first[i] + a, first[np.arange(len(chosen))] + chosen].sum()) \
@@ -377,8 +377,8 @@ def _search(timing: _Timing, conf, t0, earliest: bool, seeds=(), budget: int | N
                 best_key, best_t, best_choice = k, t, np.array(seed, dtype=np.int64)
     order = np.concatenate([np.argsort(timing.cost[first[i]:first[i + 1]], kind="stable")
                             for i in range(n)]).astype(np.int64)
-    t = _branch_and_bound(first, timing.reach, timing.n_reach, timing.cost, order, conf,
-                          timing.direct, timing.cost, timing.length_km, timing.speeds,
+    t = _branch_and_bound(first, timing.reach, timing.n_reach, order, conf, timing.direct,
+                          timing.cost, timing.length_km, timing.speeds,
                           timing.offset_s, timing.loop_km, timing.fuel_weight, t0, mode,
                           conflict_cost, budget, best_key, best_choice)
     if not math.isnan(t):
@@ -447,7 +447,7 @@ def decide(
         o = options[i][a]
         vmin, vmax = speeds_mps[i]
         flight = t - offsets_s[i]
-        if _contains(direct[i][a], t):
+        if _contains(*direct[i][a], t):
             return min(max(o.length_km * 1000.0 / flight, vmin), vmax), None
         return _hold_plan(o, vmin, vmax, hold_radius_km[i], flight)
 
@@ -518,11 +518,6 @@ def _intersect_all(lists: list[list[Interval]]) -> list[Interval]:
     for w in lists[1:]:
         out = intersect(out, w)
     return out
-
-
-def _contains(w: Interval, t: float) -> bool:
-    tol = 1e-9 * max(1.0, abs(t))
-    return w[0] - tol <= t <= w[1] + tol
 
 
 def team_conflicts(paths: list[np.ndarray], nx: int) -> tuple[int, int]:
