@@ -14,6 +14,8 @@ import math
 
 import numpy as np
 
+from uavplan.coordination import intersect  # tested on its own; the search is the twin
+
 #: Move directions, counter-clockwise from east in 45-degree steps (SPEC §1).
 STEPS = [(1, 0), (1, 1), (0, 1), (-1, 1), (-1, 0), (-1, -1), (0, -1), (1, -1)]
 
@@ -389,20 +391,6 @@ def crossings(a, b, nx) -> int:
 
 
 # -- the coordination decider's search (uavplan.coordination._search) ------------------------
-
-
-def intersect(a, b):
-    """Intersection of two sorted disjoint lists of closed intervals."""
-    out, i, j = [], 0, 0
-    while i < len(a) and j < len(b):
-        lo, hi = max(a[i][0], b[j][0]), min(a[i][1], b[j][1])
-        if lo <= hi:
-            out.append((lo, hi))
-        if a[i][1] < b[j][1]:
-            i += 1
-        else:
-            j += 1
-    return out
 
 
 def contains(w, t):

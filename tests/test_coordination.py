@@ -191,18 +191,8 @@ def _random_team(rng):
 
 
 def _twin_inputs(options, speeds, radii, offsets, allow_hold, fuel_weight):
-    """reach, base cost and hold cost as the decider's search was first written."""
-    direct = [[C._window(o, *speeds[i], offsets[i]) for o in opts]
-              for i, opts in enumerate(options)]
-    reach = []
-    for i, opts in enumerate(options):
-        ways = []
-        for a, o in enumerate(opts):
-            w = [direct[i][a]]
-            if allow_hold:
-                w = union(w + [(C._hold_from(o, speeds[i][1], radii[i], offsets[i]), math.inf)])
-            ways.append(w)
-        reach.append(ways)
+    """The arrival intervals, and the hold cost as the decider's search was first written."""
+    direct, reach = C._arrivals(options, speeds, radii, offsets, allow_hold)
 
     def hold_cost(i, a, t):
         o = options[i][a]

@@ -99,6 +99,24 @@ def _hold_plan(opt, vmin, vmax, radius_km, flight_s) -> tuple[float, tuple[int, 
     return v, (loops, extra / (2.0 * math.pi * loops))
 
 
+def _arrivals(options, speeds_mps, hold_radius_km, offsets_s, allow_hold):
+    """``(direct, reach)``: per UAV and option, Eq. 4's window, and the intervals it can
+    arrive in (the window, and with ``allow_hold`` every time from one holding loop on)."""
+    direct = [[_window(o, *speeds_mps[i], offsets_s[i]) for o in opts]
+              for i, opts in enumerate(options)]
+    reach = []
+    for i, opts in enumerate(options):
+        ways = []
+        for a, o in enumerate(opts):
+            w = [direct[i][a]]
+            if allow_hold:
+                w = union(w + [(_hold_from(o, speeds_mps[i][1], hold_radius_km[i],
+                                           offsets_s[i]), math.inf)])
+            ways.append(w)
+        reach.append(ways)
+    return direct, reach
+
+
 def _conflict_matrix(options, starts, targets) -> tuple[np.ndarray, np.ndarray]:
     """``(conf, first)``: option ``a`` of UAV ``i`` is row ``first[i] + a``, and
     ``conf[p, q]`` counts the nodes options ``p`` and ``q`` of two different UAVs share, a
@@ -421,20 +439,9 @@ def decide(
         return _without_infeasible(live, options, speeds_mps, hold_radius_km, offsets_s,
                                    starts, targets, allow_hold, fuel_weight, eta, seeds,
                                    conflict_cost)
-    direct = [[_window(o, *speeds_mps[i], offsets_s[i]) for o in opts]
-              for i, opts in enumerate(options)]
+    direct, reach = _arrivals(options, speeds_mps, hold_radius_km, offsets_s, allow_hold)
     windows = [union(w) for w in direct]
     common = _intersect_all(windows)
-    reach = []
-    for i, opts in enumerate(options):
-        ways = []
-        for a, o in enumerate(opts):
-            w = [direct[i][a]]
-            if allow_hold:
-                w = union(w + [(_hold_from(o, speeds_mps[i][1], hold_radius_km[i],
-                                           offsets_s[i]), math.inf)])
-            ways.append(w)
-        reach.append(ways)
     reachable = _intersect_all([union([w for ws in r for w in ws]) for r in reach])
     if not reachable:
         return _closest(options, speeds_mps, offsets_s, windows, common)
