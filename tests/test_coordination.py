@@ -214,7 +214,7 @@ def test_search_and_conflicts_match_the_twin(case):
     direct, reach, hold_cost = _twin_inputs(options, speeds, radii, offsets, allow_hold,
                                             fuel_weight)
     table = naive.conflict_table(options, starts, targets)
-    conf, first = C._conflict_matrix(options, starts, targets)
+    conf, first = C._conflict_matrix(options, starts, targets), C._first(options)
     got = {(i, a, j, b): int(conf[first[i] + a, first[j] + b])
            for i in range(len(options)) for j in range(i + 1, len(options))
            for a in range(len(options[i])) for b in range(len(options[j]))

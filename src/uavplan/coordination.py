@@ -117,12 +117,17 @@ def _arrivals(options, speeds_mps, hold_radius_km, offsets_s, allow_hold):
     return direct, reach
 
 
-def _conflict_matrix(options, starts, targets) -> tuple[np.ndarray, np.ndarray]:
-    """``(conf, first)``: option ``a`` of UAV ``i`` is row ``first[i] + a``, and
-    ``conf[p, q]`` counts the nodes options ``p`` and ``q`` of two different UAVs share, a
-    common start or a common target excepted (0 within a UAV)."""
+def _first(options) -> np.ndarray:
+    """``first[i]``: the row of UAV ``i``'s first option when all options are numbered in
+    one run (option ``a`` of UAV ``i`` is row ``first[i] + a``)."""
+    return np.concatenate([[0], np.cumsum([len(o) for o in options])]).astype(np.int64)
+
+
+def _conflict_matrix(options, starts, targets) -> np.ndarray:
+    """``conf[p, q]``: the nodes options ``p`` and ``q`` (rows as in :func:`_first`) of
+    two different UAVs share, a common start or a common target excepted (0 within a
+    UAV)."""
     sizes = [len(o) for o in options]
-    first = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
     nodes = [np.unique(o.nodes) for opts in options for o in opts]
     conf = np.zeros((len(nodes), len(nodes)), dtype=np.int64)
     if nodes:
@@ -132,7 +137,7 @@ def _conflict_matrix(options, starts, targets) -> tuple[np.ndarray, np.ndarray]:
         _count_shared(node[order], opt[order], np.repeat(np.arange(len(options)), sizes),
                       np.asarray(starts, dtype=np.int64), np.asarray(targets, dtype=np.int64),
                       conf)
-    return conf, first
+    return conf
 
 
 @njit(cache=True)
@@ -190,7 +195,7 @@ def _timing(options, speeds_mps, hold_radius_km, offsets_s, direct, reach,
     for o, (i, a) in enumerate(flat):
         ways[o, : n_reach[o]] = reach[i][a]
     return _Timing(
-        first=np.concatenate([[0], np.cumsum([len(o) for o in options])]).astype(np.int64),
+        first=_first(options),
         direct=np.array([direct[i][a] for i, a in flat], dtype=np.float64).reshape(-1, 2),
         reach=ways,
         n_reach=n_reach,
@@ -458,7 +463,7 @@ def decide(
             return min(max(o.length_km * 1000.0 / flight, vmin), vmax), None
         return _hold_plan(o, vmin, vmax, hold_radius_km[i], flight)
 
-    conf, first = _conflict_matrix(options, starts, targets)
+    conf = _conflict_matrix(options, starts, targets)
     chosen, t = _search(timing, conf, reachable[0][0], earliest=eta == "earliest",
                         seeds=seeds, conflict_cost=conflict_cost)
     speeds: list[float | None] = []
@@ -470,7 +475,7 @@ def decide(
     pairs = []
     for i in range(n):
         for j in range(i + 1, n):
-            k = int(conf[first[i] + chosen[i], first[j] + chosen[j]])
+            k = int(conf[timing.first[i] + chosen[i], timing.first[j] + chosen[j]])
             if k:
                 pairs.append((i, j, k))
     status = "hold" if any(holds) else "ok"
