@@ -131,7 +131,8 @@ def _iterate(mesh, team, heuristic, rng, n_col, n_ant=12, max_steps=40):
 @pytest.mark.parametrize("rule", RULES)
 @pytest.mark.parametrize("clamp", [True, False])
 @pytest.mark.parametrize("heuristic", [K.HEUR_PAPER, K.HEUR_COST_TO_GO])
-def test_update_matches_twin(mesh, rule, clamp, heuristic):
+@pytest.mark.parametrize("blocks", [1, 5])
+def test_update_matches_twin(mesh, rule, clamp, heuristic, blocks):
     rng = np.random.default_rng(11 + rule)
     team = _team(mesh, 1)
     tau_e, tau_p, paths, lens, costs = _iterate(mesh, team, heuristic, rng, 3)
@@ -147,7 +148,7 @@ def test_update_matches_twin(mesh, rule, clamp, heuristic):
     want_e, want_p = naive.update_pheromone(tau_e, tau_p, walks, best, mesh.nx, rho, q, lo,
                                             hi, rule, clamp)
     K.update_pheromone(tau_e, tau_p, paths, lens, costs, cand_paths, cand_lens, cand_costs,
-                       mesh.nx, rho, q, lo, hi, rule, clamp)
+                       mesh.nx, rho, q, lo, hi, rule, clamp, blocks)
     assert np.array_equal(tau_e, want_e)
     assert np.array_equal(tau_p, want_p)
 
@@ -203,7 +204,7 @@ def test_cost_to_go_and_descend_match_twins(turn, with_blocked):
                                              (K.RULE_GLOBAL_BEST, True), (K.RULE_ALL, False)])
 def test_colony_iteration_matches_the_twins_in_turn(mesh, heuristic, rule, clamp):
     """The fused kernel the colonies run = walk, keep candidates, update, per colony; the
-    ants of an iteration may be walked in batches."""
+    ants of an iteration may be walked in batches, the update split into node blocks."""
     rng = np.random.default_rng(21 + rule)
     starts, heads, targets, ctg, slot = _team(mesh, 1)
     if heuristic == K.HEUR_PAPER:
@@ -221,6 +222,8 @@ def test_colony_iteration_matches_the_twins_in_turn(mesh, heuristic, rule, clamp
     cand_paths = np.zeros((n_col, n_keep, max_steps + 1), dtype=np.int32)
     cand_lens = np.zeros((n_col, n_keep), dtype=np.int64)
     cand_costs = np.full((n_col, n_keep), np.inf)
+    dead = np.zeros(n_col, dtype=np.int64)
+    want_dead = np.zeros(n_col, dtype=np.int64)
     kept = [[] for _ in range(n_col)]
     for it in range(4):
         seed = rng.integers(0, 2**64, dtype=np.uint64)
@@ -230,8 +233,8 @@ def test_colony_iteration_matches_the_twins_in_turn(mesh, heuristic, rule, clamp
                                heads, targets, heuristic, ctg, slot, eps, tau_e, tau_p, total,
                                n_col, alpha, beta, 1, seed, visited, it * n_col * n_ant, paths,
                                lens,
-                               costs, cand_paths, cand_lens, cand_costs, rho, q, lo, hi, rule,
-                               clamp, a0, a1, a1 == n_ant)
+                               costs, cand_paths, cand_lens, cand_costs, dead, rho, q, lo, hi,
+                               rule, clamp, 3, a0, a1, a1 == n_ant)
         walks = naive.walk_colonies(mesh.neighbor, mesh.cost, mesh.nx, mesh.spacing_km,
                                     starts, heads, targets, heuristic, ctg, slot, eps, want_e,
                                     want_p, n_col, alpha, beta, 1, seed, n_ant, max_steps)
@@ -240,6 +243,8 @@ def test_colony_iteration_matches_the_twins_in_turn(mesh, heuristic, rule, clamp
         want_e, want_p = naive.update_pheromone(want_e, want_p, walks, best, mesh.nx, rho, q,
                                                 lo, hi, rule, clamp)
         assert _as_walks(paths, lens, costs) == walks
+        want_dead += [sum(j == math.inf for _, j in colony) for colony in walks]
+        assert dead.tolist() == want_dead.tolist()
         got = [[([int(x) for x in cand_paths[c, k, : cand_lens[c, k]]], float(cand_costs[c, k]))
                 for k in range(n_keep) if np.isfinite(cand_costs[c, k])] for c in range(n_col)]
         assert got == kept

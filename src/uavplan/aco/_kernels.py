@@ -57,8 +57,6 @@ def _step_dir(a, b, nx):
 # -- random draws: SplitMix64 streams, one per (iteration seed, colony, ant) -------------------
 
 GOLDEN = np.uint64(0x9E3779B97F4A7C15)
-#: Nodes per block when the point pheromone is summed over colonies.
-SUM_CHUNK = 4096
 
 
 @njit(cache=True, inline="always")
@@ -198,31 +196,30 @@ def walk_colonies(neighbor, cost, nx, spacing, starts, heads, targets, heuristic
 
 
 @njit(cache=True)
-def _update_one(c, tau_e, tau_p, paths, lens, costs, cand_paths, cand_lens, cand_costs, nx,
-                rho, q, tau_min, tau_max, rule, clamp):
-    """Colony ``c``'s pheromone update (see :func:`update_pheromone`)."""
-    n_ant = costs.shape[1]
-    keep = np.float32(1.0 - rho)
-    te = tau_e[c]
-    tp = tau_p[c]
-    te *= keep
-    tp *= keep
-    n_alive = 0
-    mean = 0.0
-    best = np.inf
-    best_a = -1
-    for a in range(n_ant):
-        if costs[c, a] < np.inf:
-            n_alive += 1
-            mean += costs[c, a]
-            if costs[c, a] < best:
-                best = costs[c, a]
-                best_a = a
-    if rule == RULE_GLOBAL_BEST:
-        if cand_costs[c, 0] < np.inf:
-            _deposit(te, tp, cand_paths[c, 0], cand_lens[c, 0],
-                     q / max(cand_costs[c, 0], 1e-12), nx)
-    elif n_alive > 0:
+def _deposit_amounts(costs, cand_costs, q, rule):
+    """``Q / J_k`` of every ant that deposits this iteration, 0 for one that does not:
+    ``out[c, a]`` for ant ``a`` of colony ``c``, ``out[c, n_ants]`` for the colony's best
+    candidate (the global-best rule). See :func:`update_pheromone`."""
+    n_col, n_ant = costs.shape
+    out = np.zeros((n_col, n_ant + 1))
+    for c in range(n_col):
+        if rule == RULE_GLOBAL_BEST:
+            if cand_costs[c, 0] < np.inf:
+                out[c, n_ant] = q / max(cand_costs[c, 0], 1e-12)
+            continue
+        n_alive = 0
+        mean = 0.0
+        best = np.inf
+        best_a = -1
+        for a in range(n_ant):
+            if costs[c, a] < np.inf:
+                n_alive += 1
+                mean += costs[c, a]
+                if costs[c, a] < best:
+                    best = costs[c, a]
+                    best_a = a
+        if n_alive == 0:
+            continue
         mean /= n_alive
         for a in range(n_ant):
             j = costs[c, a]
@@ -232,38 +229,65 @@ def _update_one(c, tau_e, tau_p, paths, lens, costs, cand_paths, cand_lens, cand
                 continue
             if rule == RULE_BELOW_MEAN and j > mean:
                 continue
-            _deposit(te, tp, paths[c, a], lens[c, a], q / max(j, 1e-12), nx)
-    if clamp:
-        lo = np.float32(tau_min)
-        hi = np.float32(tau_max)
-        for i in range(te.shape[0]):
-            for d in range(8):
-                te[i, d] = min(max(te[i, d], lo), hi)
-            tp[i] = min(max(tp[i], lo), hi)
+            out[c, a] = q / max(j, 1e-12)
+    return out
+
+
+@njit(cache=True)
+def _update_block(lo, hi, tau_e, tau_p, paths, lens, amounts, cand_paths, cand_lens, nx,
+                  keep, tau_min, tau_max, clamp):
+    """Every colony's pheromone update on nodes ``lo .. hi - 1``: evaporate, deposit the
+    ``amounts`` of :func:`_deposit_amounts`, clamp. Each value gets the same operations in
+    the same order as when a whole colony is updated at once."""
+    n_ant = paths.shape[1]
+    tmin = np.float32(tau_min)
+    tmax = np.float32(tau_max)
+    for c in range(tau_e.shape[0]):
+        te = tau_e[c].reshape(-1)[8 * lo:8 * hi]
+        tp = tau_p[c, lo:hi]
+        te *= keep
+        tp *= keep
+        for a in range(n_ant + 1):
+            if amounts[c, a] == 0.0:
+                continue
+            amt = np.float32(amounts[c, a])
+            path = paths[c, a] if a < n_ant else cand_paths[c, 0]
+            n = lens[c, a] if a < n_ant else cand_lens[c, 0]
+            for k in range(n):
+                u = path[k]
+                if lo <= u < hi:
+                    tp[u - lo] += amt
+                    if k + 1 < n:
+                        te[8 * (u - lo) + _step_dir(u, path[k + 1], nx)] += amt
+        if clamp:
+            for i in range(te.shape[0]):
+                te[i] = min(max(te[i], tmin), tmax)
+            for i in range(tp.shape[0]):
+                tp[i] = min(max(tp[i], tmin), tmax)
+
+
+def update_blocks(n_nodes: int, n_lanes: int) -> int:
+    """Node blocks of the pheromone update: one per lane, of at least 256 nodes."""
+    return max(1, min(n_lanes, n_nodes // 256))
 
 
 @njit(cache=True, parallel=True)
 def update_pheromone(tau_e, tau_p, paths, lens, costs, cand_paths, cand_lens, cand_costs, nx,
-                     rho, q, tau_min, tau_max, rule, clamp):
+                     rho, q, tau_min, tau_max, rule, clamp, n_blocks):
     """Evaporate, deposit ``Q / J_k`` on edges and nodes (Eqs. 12-17), clamp (Eq. 18).
 
     ``rule``: below-mean (the paper's rule 1: every living ant whose cost is at most its
     colony's mean), iteration-best, global-best (the colony's best candidate so far) or
     all ants (Ant System). Dead ants never deposit. ``clamp`` applies the Max-Min bounds.
+    The nodes are split into ``n_blocks`` blocks updated in parallel; the result does not
+    depend on how many.
     """
-    for c in prange(costs.shape[0]):
-        _update_one(c, tau_e, tau_p, paths, lens, costs, cand_paths, cand_lens, cand_costs,
-                    nx, rho, q, tau_min, tau_max, rule, clamp)
-
-
-@njit(cache=True, inline="always")
-def _deposit(te, tp, path, n, amount, nx):
-    amt = np.float32(amount)
-    for k in range(n):
-        u = path[k]
-        tp[u] += amt
-        if k + 1 < n:
-            te[u, _step_dir(u, path[k + 1], nx)] += amt
+    amounts = _deposit_amounts(costs, cand_costs, q, rule)
+    keep = np.float32(1.0 - rho)
+    n = tau_p.shape[1]
+    for b in prange(n_blocks):
+        _update_block(b * n // n_blocks, (b + 1) * n // n_blocks, tau_e, tau_p, paths, lens,
+                      amounts, cand_paths, cand_lens, nx, keep, tau_min, tau_max, clamp)
 
 
 @njit(cache=True)
@@ -324,28 +348,34 @@ def fill(tau_e, tau_p, value):
 def colony_iteration(neighbor, cost, nx, spacing, starts, heads, targets, heuristic, ctg,
                      ctg_slot, eps, tau_e, tau_p, point_total, n_uav, alpha, beta, turn, seed,
                      visited, stamp0, paths, lens, costs, cand_paths, cand_lens, cand_costs,
-                     rho, q, tau_min, tau_max, rule, clamp, a0, a1, update):
-    """:func:`walk_colonies` and :func:`keep_candidates` for ants ``a0 .. a1 - 1`` and,
-    with ``update``, :func:`update_pheromone` over all ants and ``point_total`` summed
-    again for the next iteration: fused, in parallel.
+                     dead, rho, q, tau_min, tau_max, rule, clamp, n_blocks, a0, a1, update):
+    """:func:`walk_colonies` and :func:`keep_candidates` for ants ``a0 .. a1 - 1``, adding
+    each colony's dead ants to ``dead``, and, with ``update``, :func:`update_pheromone`
+    over all ants with ``point_total`` summed again for the next iteration: fused.
 
-    The walks read the pheromone of the previous iteration only, so the ants run
-    independently. Walking an iteration's ants in several calls gives the same result as
-    one call; the caller may stop between calls.
+    Two parallel sections: the walks, over the lanes, then the update and the sum, over
+    ``n_blocks`` node blocks (see :func:`update_pheromone`); the candidates are kept in
+    between, serially. The walks read the pheromone of the previous iteration only, so the
+    ants run independently. Walking an iteration's ants in several calls gives the same
+    result as one call; the caller may stop between calls.
     """
     for lane in prange(visited.shape[0]):
         _walk_lane(lane, neighbor, cost, nx, spacing, starts, heads, targets, heuristic, ctg,
                    ctg_slot, eps, tau_e, tau_p, point_total, n_uav, alpha, beta, turn, seed,
                    visited, stamp0, paths, lens, costs, a0, a1)
-    for c in prange(paths.shape[0]):
+    for c in range(paths.shape[0]):
         _keep_one(c, paths, lens, costs, cand_paths, cand_lens, cand_costs, a0, a1)
-        if update:
-            _update_one(c, tau_e, tau_p, paths, lens, costs, cand_paths, cand_lens, cand_costs,
-                        nx, rho, q, tau_min, tau_max, rule, clamp)
+        for a in range(a0, a1):
+            if not costs[c, a] < np.inf:
+                dead[c] += 1
     if update:
+        amounts = _deposit_amounts(costs, cand_costs, q, rule)
+        keep = np.float32(1.0 - rho)
         n = tau_p.shape[1]
-        for b in prange((n + SUM_CHUNK - 1) // SUM_CHUNK):
-            lo, hi = b * SUM_CHUNK, min(n, (b + 1) * SUM_CHUNK)
+        for b in prange(n_blocks):
+            lo, hi = b * n // n_blocks, (b + 1) * n // n_blocks
+            _update_block(lo, hi, tau_e, tau_p, paths, lens, amounts, cand_paths, cand_lens,
+                          nx, keep, tau_min, tau_max, clamp)
             point_total[lo:hi] = 0.0
             for c in range(tau_p.shape[0]):
                 for u in range(lo, hi):

@@ -169,10 +169,8 @@ class AntColonies:
             finite = mesh.cost[np.isfinite(mesh.cost)]
             c0 = float(finite.min()) if finite.size else 0.0
             eps = self.explore * (c0 if c0 > 0 else mesh.spacing_km * 1e-3)
-            shortest = max(
-                int(np.hypot(*(mesh.xy(s) - mesh.xy(t))) / mesh.spacing_km)
-                for s, t in zip(starts, targets, strict=True)
-            )
+            gap = mesh.xy(starts) - mesh.xy(targets)
+            shortest = int(np.hypot(gap[:, 0], gap[:, 1]).max() / mesh.spacing_km)
         else:
             heur, eps, shortest = K.HEUR_PAPER, 0.0, 0
             ctg = np.zeros((1, 1, 8), dtype=np.float32)
@@ -195,24 +193,24 @@ class AntColonies:
         # ants walk in batches of about 200k steps so that a deadline is seen in time
         batch = max(1, min(m, 200_000 // max(1, n_col * max_steps)))
         visited = np.zeros((numba.get_num_threads(), mesh.n_nodes), dtype=np.int64)
-        for it in range(self.iterations):
+        blocks = K.update_blocks(mesh.n_nodes, len(visited))
+        seeds = rng.integers(0, 2**64, size=self.iterations, dtype=np.uint64)
+        for it, seed in enumerate(seeds):
             if deadline is not None and it > 0 and time.perf_counter() > deadline:
                 timed_out = True
                 break
-            seed = rng.integers(0, 2**64, dtype=np.uint64)
             for a0 in range(0, m, batch):
                 a1 = min(m, a0 + batch)
                 K.colony_iteration(
                     mesh.neighbor, mesh.cost, mesh.nx, mesh.spacing_km, starts, heads, targets,
                     heur, ctg, ctg_slot, eps, te, tp, total, n_col, self.alpha, self.beta,
                     turn, seed, visited, it * n_col * m, paths, lens, costs, cand_paths,
-                    cand_lens, cand_costs, self.rho, self.q, self.tau_min, self.tau_max, rule,
-                    self.max_min, a0, a1, a1 == m,
+                    cand_lens, cand_costs, dead, self.rho, self.q, self.tau_min,
+                    self.tau_max, rule, self.max_min, blocks, a0, a1, a1 == m,
                 )
                 if a1 < m and deadline is not None and time.perf_counter() > deadline:
                     timed_out = True
                     break
-            dead += np.count_nonzero(~np.isfinite(costs[:, :a1]), axis=1)
             convergence[it] = cand_costs[:, 0]
             done = it + 1
             if timed_out:
@@ -224,8 +222,8 @@ class AntColonies:
                 ColonyResult(
                     candidates=[cand_paths[c, k, : cand_lens[c, k]].astype(np.int64)
                                 for k in np.flatnonzero(ok)],
-                    candidate_costs=[float(x) for x in cand_costs[c, ok]],
-                    convergence=[float(x) for x in convergence[:done, c]],
+                    candidate_costs=cand_costs[c, ok].tolist(),
+                    convergence=convergence[:done, c].tolist(),
                     dead_ants=int(dead[c]),
                     iterations=done,
                 )
