@@ -198,59 +198,81 @@ def test_cost_to_go_and_descend_match_twins(turn, with_blocked):
                 assert path.tolist() == twin
 
 
+def _colony_state(mesh, tau_e, tau_p, n_col, n_ant, max_steps, n_keep, n_it):
+    """Fresh working arrays of :func:`colony_iterations`, pheromone copied."""
+    return {
+        "tau_e": tau_e.copy(), "tau_p": tau_p.copy(), "total": point_total(tau_p),
+        "visited": np.zeros((2, mesh.n_nodes), dtype=np.int64),
+        "paths": np.zeros((n_col, n_ant, max_steps + 1), dtype=np.int32),
+        "lens": np.zeros((n_col, n_ant), dtype=np.int64),
+        "costs": np.zeros((n_col, n_ant)),
+        "cand_paths": np.zeros((n_col, n_keep, max_steps + 1), dtype=np.int32),
+        "cand_lens": np.zeros((n_col, n_keep), dtype=np.int64),
+        "cand_costs": np.full((n_col, n_keep), np.inf),
+        "dead": np.zeros(n_col, dtype=np.int64),
+        "convergence": np.full((n_it, n_col), np.nan),
+    }
+
+
 @pytest.mark.parametrize("heuristic", [K.HEUR_PAPER, K.HEUR_COST_TO_GO])
 @pytest.mark.parametrize(("rule", "clamp"), [(K.RULE_BELOW_MEAN, True),
                                              (K.RULE_ITERATION_BEST, True),
                                              (K.RULE_GLOBAL_BEST, True), (K.RULE_ALL, False)])
-def test_colony_iteration_matches_the_twins_in_turn(mesh, heuristic, rule, clamp):
+def test_colony_iterations_match_the_twins_in_turn(mesh, heuristic, rule, clamp):
     """The fused kernel the colonies run = walk, keep candidates, update, per colony; the
-    ants of an iteration may be walked in batches, the update split into node blocks."""
+    ants of an iteration may be walked in batches, the update split into node blocks, and
+    the iterations run in one call or one at a time."""
     rng = np.random.default_rng(21 + rule)
     starts, heads, targets, ctg, slot = _team(mesh, 1)
     if heuristic == K.HEUR_PAPER:
         ctg, slot, eps = np.zeros((1, 1, 8), dtype=np.float32), np.zeros_like(slot), 0.0
     else:
         eps = 0.05
-    n_col, n_ant, max_steps, n_keep = 3, 10, 40, 3
+    n_col, n_ant, max_steps, n_keep, n_it = 3, 10, 40, 3, 4
     rho, q, lo, hi, alpha, beta = 0.7, 10.0, 0.1, 10.0, 3.0, 2.0
     tau_e, tau_p = _random_pheromone(rng, n_col, mesh.n_nodes)
+    seeds = rng.integers(0, 2**64, size=n_it, dtype=np.uint64)
+
+    def run(st, its, a0, a1, blocks):
+        K.colony_iterations(mesh.neighbor, mesh.cost, mesh.nx, mesh.spacing_km, starts, heads,
+                            targets, heuristic, ctg, slot, eps, st["tau_e"], st["tau_p"],
+                            st["total"], n_col, alpha, beta, 1, seeds[its], its.start,
+                            st["visited"], st["paths"], st["lens"], st["costs"],
+                            st["cand_paths"], st["cand_lens"], st["cand_costs"], st["dead"],
+                            st["convergence"], rho, q, lo, hi, rule, clamp, blocks, a0, a1,
+                            a1 == n_ant)
+
+    st = _colony_state(mesh, tau_e, tau_p, n_col, n_ant, max_steps, n_keep, n_it)
     want_e, want_p = tau_e.copy(), tau_p.copy()
-    visited = np.zeros((2, mesh.n_nodes), dtype=np.int64)
-    paths = np.zeros((n_col, n_ant, max_steps + 1), dtype=np.int32)
-    lens = np.zeros((n_col, n_ant), dtype=np.int64)
-    costs = np.zeros((n_col, n_ant))
-    cand_paths = np.zeros((n_col, n_keep, max_steps + 1), dtype=np.int32)
-    cand_lens = np.zeros((n_col, n_keep), dtype=np.int64)
-    cand_costs = np.full((n_col, n_keep), np.inf)
-    dead = np.zeros(n_col, dtype=np.int64)
     want_dead = np.zeros(n_col, dtype=np.int64)
     kept = [[] for _ in range(n_col)]
-    for it in range(4):
-        seed = rng.integers(0, 2**64, dtype=np.uint64)
-        total = point_total(tau_p)
+    for it in range(n_it):
         for a0, a1 in ((0, 4), (4, n_ant)):  # an iteration's ants in two calls, as one
-            K.colony_iteration(mesh.neighbor, mesh.cost, mesh.nx, mesh.spacing_km, starts,
-                               heads, targets, heuristic, ctg, slot, eps, tau_e, tau_p, total,
-                               n_col, alpha, beta, 1, seed, visited, it * n_col * n_ant, paths,
-                               lens,
-                               costs, cand_paths, cand_lens, cand_costs, dead, rho, q, lo, hi,
-                               rule, clamp, 3, a0, a1, a1 == n_ant)
+            run(st, slice(it, it + 1), a0, a1, 3)
         walks = naive.walk_colonies(mesh.neighbor, mesh.cost, mesh.nx, mesh.spacing_km,
                                     starts, heads, targets, heuristic, ctg, slot, eps, want_e,
-                                    want_p, n_col, alpha, beta, 1, seed, n_ant, max_steps)
+                                    want_p, n_col, alpha, beta, 1, seeds[it], n_ant, max_steps)
         kept = naive.keep_candidates(kept, walks, n_keep)
         best = [k[0] if k else None for k in kept]
         want_e, want_p = naive.update_pheromone(want_e, want_p, walks, best, mesh.nx, rho, q,
                                                 lo, hi, rule, clamp)
-        assert _as_walks(paths, lens, costs) == walks
+        assert _as_walks(st["paths"], st["lens"], st["costs"]) == walks
         want_dead += [sum(j == math.inf for _, j in colony) for colony in walks]
-        assert dead.tolist() == want_dead.tolist()
-        got = [[([int(x) for x in cand_paths[c, k, : cand_lens[c, k]]], float(cand_costs[c, k]))
-                for k in range(n_keep) if np.isfinite(cand_costs[c, k])] for c in range(n_col)]
+        assert st["dead"].tolist() == want_dead.tolist()
+        got = [[([int(x) for x in st["cand_paths"][c, k, : st["cand_lens"][c, k]]],
+                 float(st["cand_costs"][c, k]))
+                for k in range(n_keep) if np.isfinite(st["cand_costs"][c, k])]
+               for c in range(n_col)]
         assert got == kept
-        assert np.array_equal(tau_e, want_e)
-        assert np.array_equal(tau_p, want_p)
-        assert np.array_equal(total, point_total(tau_p))  # summed again for the next one
+        assert st["convergence"][it].tolist() == [k[0][1] if k else math.inf for k in kept]
+        assert np.array_equal(st["tau_e"], want_e)
+        assert np.array_equal(st["tau_p"], want_p)
+        assert np.array_equal(st["total"], point_total(want_p))  # summed for the next one
+    at_once = _colony_state(mesh, tau_e, tau_p, n_col, n_ant, max_steps, n_keep, n_it)
+    run(at_once, slice(0, n_it), 0, n_ant, 1)
+    for name, value in st.items():
+        if name != "visited":  # scratch: which lane walks an ant depends on the batches
+            assert np.array_equal(at_once[name], value), name
 
 
 def test_node_cost_to_go_matches_twin():

@@ -155,15 +155,17 @@ def _walk_ant(c, a, neighbor, cost, nx, spacing, start, hd, target, heuristic, c
 def _walk_lane(lane, neighbor, cost, nx, spacing, starts, heads, targets, heuristic, ctg,
                ctg_slot, eps, tau_e, tau_p, point_total, n_uav, alpha, beta, turn, seed,
                visited, stamp0, paths, lens, costs, a0, a1):
-    """Lane ``lane``'s share of ants ``a0 .. a1 - 1`` of every colony: every
-    ``n_lanes``-th (colony, ant) pair, so each lane walks part of every colony."""
+    """Lane ``lane``'s share of ants ``a0 .. a1 - 1`` of every colony: its run of the
+    (colony, ant) pairs in order, so that a lane reads the pheromone of few colonies and
+    its share of it stays in its core's cache."""
     n_lanes = visited.shape[0]
     n_ant = paths.shape[1]
     per = a1 - a0
     w = np.empty(8)
     opt = np.empty(8, dtype=np.int64)
     val = np.empty(8)
-    for i in range(lane, paths.shape[0] * per, n_lanes):
+    n_all = paths.shape[0] * per
+    for i in range(lane * n_all // n_lanes, (lane + 1) * n_all // n_lanes):
         c = i // per
         a = a0 + i % per
         _walk_ant(c, a, neighbor, cost, nx, spacing, starts[c], heads[c], targets[c],
@@ -345,41 +347,50 @@ def fill(tau_e, tau_p, value):
 
 
 @njit(cache=True, parallel=True)
-def colony_iteration(neighbor, cost, nx, spacing, starts, heads, targets, heuristic, ctg,
-                     ctg_slot, eps, tau_e, tau_p, point_total, n_uav, alpha, beta, turn, seed,
-                     visited, stamp0, paths, lens, costs, cand_paths, cand_lens, cand_costs,
-                     dead, rho, q, tau_min, tau_max, rule, clamp, n_blocks, a0, a1, update):
-    """:func:`walk_colonies` and :func:`keep_candidates` for ants ``a0 .. a1 - 1``, adding
-    each colony's dead ants to ``dead``, and, with ``update``, :func:`update_pheromone`
-    over all ants with ``point_total`` summed again for the next iteration: fused.
+def colony_iterations(neighbor, cost, nx, spacing, starts, heads, targets, heuristic, ctg,
+                      ctg_slot, eps, tau_e, tau_p, point_total, n_uav, alpha, beta, turn, seeds,
+                      it0, visited, paths, lens, costs, cand_paths, cand_lens, cand_costs,
+                      dead, convergence, rho, q, tau_min, tau_max, rule, clamp, n_blocks, a0,
+                      a1, update):
+    """Iterations ``it0 .. it0 + len(seeds) - 1`` of the colonies, iteration ``it0 + i``
+    drawing from ``seeds[i]``: :func:`walk_colonies` and :func:`keep_candidates` for ants
+    ``a0 .. a1 - 1``, each colony's dead ants added to ``dead`` and its cheapest candidate
+    cost written to ``convergence[it0 + i]``, and, with ``update``,
+    :func:`update_pheromone` over all ants with ``point_total`` summed again for the next
+    iteration. Iteration ``it`` stamps its visits from ``it * n_colonies * n_ants``.
 
-    Two parallel sections: the walks, over the lanes, then the update and the sum, over
-    ``n_blocks`` node blocks (see :func:`update_pheromone`); the candidates are kept in
-    between, serially. The walks read the pheromone of the previous iteration only, so the
-    ants run independently. Walking an iteration's ants in several calls gives the same
-    result as one call; the caller may stop between calls.
+    Two parallel sections per iteration: the walks, over the lanes, then the update and
+    the sum, over ``n_blocks`` node blocks (see :func:`update_pheromone`); the candidates
+    are kept in between, serially. The walks read the pheromone of the previous iteration
+    only, so the ants run independently. Walking an iteration's ants in several calls
+    (``update`` on the last) gives the same result as one call, and so does running the
+    iterations one call at a time; the caller may stop between calls.
     """
-    for lane in prange(visited.shape[0]):
-        _walk_lane(lane, neighbor, cost, nx, spacing, starts, heads, targets, heuristic, ctg,
-                   ctg_slot, eps, tau_e, tau_p, point_total, n_uav, alpha, beta, turn, seed,
-                   visited, stamp0, paths, lens, costs, a0, a1)
-    for c in range(paths.shape[0]):
-        _keep_one(c, paths, lens, costs, cand_paths, cand_lens, cand_costs, a0, a1)
-        for a in range(a0, a1):
-            if not costs[c, a] < np.inf:
-                dead[c] += 1
-    if update:
-        amounts = _deposit_amounts(costs, cand_costs, q, rule)
-        keep = np.float32(1.0 - rho)
-        n = tau_p.shape[1]
-        for b in prange(n_blocks):
-            lo, hi = b * n // n_blocks, (b + 1) * n // n_blocks
-            _update_block(lo, hi, tau_e, tau_p, paths, lens, amounts, cand_paths, cand_lens,
-                          nx, keep, tau_min, tau_max, clamp)
-            point_total[lo:hi] = 0.0
-            for c in range(tau_p.shape[0]):
-                for u in range(lo, hi):
-                    point_total[u] += np.float64(tau_p[c, u])
+    n_col, n_ant = costs.shape
+    n = tau_p.shape[1]
+    keep = np.float32(1.0 - rho)
+    for i in range(seeds.shape[0]):
+        it = it0 + i
+        for lane in prange(visited.shape[0]):
+            _walk_lane(lane, neighbor, cost, nx, spacing, starts, heads, targets, heuristic,
+                       ctg, ctg_slot, eps, tau_e, tau_p, point_total, n_uav, alpha, beta, turn,
+                       seeds[i], visited, it * n_col * n_ant, paths, lens, costs, a0, a1)
+        for c in range(n_col):
+            _keep_one(c, paths, lens, costs, cand_paths, cand_lens, cand_costs, a0, a1)
+            for a in range(a0, a1):
+                if not costs[c, a] < np.inf:
+                    dead[c] += 1
+            convergence[it, c] = cand_costs[c, 0]
+        if update:
+            amounts = _deposit_amounts(costs, cand_costs, q, rule)
+            for b in prange(n_blocks):
+                lo, hi = b * n // n_blocks, (b + 1) * n // n_blocks
+                _update_block(lo, hi, tau_e, tau_p, paths, lens, amounts, cand_paths,
+                              cand_lens, nx, keep, tau_min, tau_max, clamp)
+                point_total[lo:hi] = 0.0
+                for c in range(n_col):
+                    for u in range(lo, hi):
+                        point_total[u] += np.float64(tau_p[c, u])
 
 
 # -- exact search on (node, heading) states ----------------------------------------------------

@@ -13,6 +13,9 @@ from . import _kernels as K
 
 __all__ = ["ColonyResult", "AntColonies", "step_cap"]
 
+#: Ant-steps (counted at the step cap) one kernel call may walk at most.
+STEP_BUDGET = 200_000
+
 _RULES = {
     "below-mean": K.RULE_BELOW_MEAN,
     "iteration-best": K.RULE_ITERATION_BEST,
@@ -188,33 +191,37 @@ class AntColonies:
         convergence = np.empty((self.iterations, n_col))
         dead = np.zeros(n_col, dtype=np.int64)
         total = tp.sum(axis=0, dtype=np.float64)  # the kernel sums it again after an update
-        timed_out = False
-        done = 0
-        # ants walk in batches of about 200k steps so that a deadline is seen in time
-        batch = max(1, min(m, 200_000 // max(1, n_col * max_steps)))
         visited = np.zeros((numba.get_num_threads(), mesh.n_nodes), dtype=np.int64)
         blocks = K.update_blocks(mesh.n_nodes, len(visited))
         seeds = rng.integers(0, 2**64, size=self.iterations, dtype=np.uint64)
-        for it, seed in enumerate(seeds):
-            if deadline is not None and it > 0 and time.perf_counter() > deadline:
+        # one kernel call walks at most about STEP_BUDGET ant-steps (several iterations when
+        # they are small, a batch of an iteration's ants when it is large), so that a
+        # deadline or Ctrl-C is seen in time
+        per_iteration = n_col * m * max_steps
+        if per_iteration <= STEP_BUDGET:
+            per_call, batch = STEP_BUDGET // per_iteration, m
+        else:
+            per_call, batch = 1, max(1, STEP_BUDGET // (n_col * max_steps))
+        timed_out = False
+        done = 0
+        while done < self.iterations and not timed_out:
+            if deadline is not None and done > 0 and time.perf_counter() > deadline:
                 timed_out = True
                 break
+            it = done
+            done = min(self.iterations, it + per_call)
             for a0 in range(0, m, batch):
                 a1 = min(m, a0 + batch)
-                K.colony_iteration(
+                K.colony_iterations(
                     mesh.neighbor, mesh.cost, mesh.nx, mesh.spacing_km, starts, heads, targets,
                     heur, ctg, ctg_slot, eps, te, tp, total, n_col, self.alpha, self.beta,
-                    turn, seed, visited, it * n_col * m, paths, lens, costs, cand_paths,
-                    cand_lens, cand_costs, dead, self.rho, self.q, self.tau_min,
+                    turn, seeds[it:done], it, visited, paths, lens, costs, cand_paths,
+                    cand_lens, cand_costs, dead, convergence, self.rho, self.q, self.tau_min,
                     self.tau_max, rule, self.max_min, blocks, a0, a1, a1 == m,
                 )
                 if a1 < m and deadline is not None and time.perf_counter() > deadline:
                     timed_out = True
                     break
-            convergence[it] = cand_costs[:, 0]
-            done = it + 1
-            if timed_out:
-                break
         results = []
         for c in range(n_col):
             ok = np.isfinite(cand_costs[c])
