@@ -131,8 +131,8 @@ def _iterate(mesh, team, heuristic, rng, n_col, n_ant=12, max_steps=40):
 @pytest.mark.parametrize("rule", RULES)
 @pytest.mark.parametrize("clamp", [True, False])
 @pytest.mark.parametrize("heuristic", [K.HEUR_PAPER, K.HEUR_COST_TO_GO])
-@pytest.mark.parametrize("blocks", [1, 5])
-def test_update_matches_twin(mesh, rule, clamp, heuristic, blocks):
+@pytest.mark.parametrize("lanes", [1, 2, 5])
+def test_update_matches_twin(mesh, rule, clamp, heuristic, lanes):
     rng = np.random.default_rng(11 + rule)
     team = _team(mesh, 1)
     tau_e, tau_p, paths, lens, costs = _iterate(mesh, team, heuristic, rng, 3)
@@ -148,7 +148,7 @@ def test_update_matches_twin(mesh, rule, clamp, heuristic, blocks):
     want_e, want_p = naive.update_pheromone(tau_e, tau_p, walks, best, mesh.nx, rho, q, lo,
                                             hi, rule, clamp)
     K.update_pheromone(tau_e, tau_p, paths, lens, costs, cand_paths, cand_lens, cand_costs,
-                       mesh.nx, rho, q, lo, hi, rule, clamp, blocks)
+                       mesh.nx, rho, q, lo, hi, rule, clamp, lanes)
     assert np.array_equal(tau_e, want_e)
     assert np.array_equal(tau_p, want_p)
 
@@ -198,11 +198,11 @@ def test_cost_to_go_and_descend_match_twins(turn, with_blocked):
                 assert path.tolist() == twin
 
 
-def _colony_state(mesh, tau_e, tau_p, n_col, n_ant, max_steps, n_keep, n_it):
+def _colony_state(mesh, tau_e, tau_p, n_col, n_ant, max_steps, n_keep, n_it, lanes):
     """Fresh working arrays of :func:`colony_iterations`, pheromone copied."""
     return {
         "tau_e": tau_e.copy(), "tau_p": tau_p.copy(), "total": point_total(tau_p),
-        "visited": np.zeros((2, mesh.n_nodes), dtype=np.int64),
+        "visited": np.zeros((lanes, mesh.n_nodes), dtype=np.int64),
         "paths": np.zeros((n_col, n_ant, max_steps + 1), dtype=np.int32),
         "lens": np.zeros((n_col, n_ant), dtype=np.int64),
         "costs": np.zeros((n_col, n_ant)),
@@ -220,8 +220,8 @@ def _colony_state(mesh, tau_e, tau_p, n_col, n_ant, max_steps, n_keep, n_it):
                                              (K.RULE_GLOBAL_BEST, True), (K.RULE_ALL, False)])
 def test_colony_iterations_match_the_twins_in_turn(mesh, heuristic, rule, clamp):
     """The fused kernel the colonies run = walk, keep candidates, update, per colony; the
-    ants of an iteration may be walked in batches, the update split into node blocks, and
-    the iterations run in one call or one at a time."""
+    ants of an iteration may be walked in batches, on any number of lanes, and the
+    iterations run in one call or one at a time."""
     rng = np.random.default_rng(21 + rule)
     starts, heads, targets, ctg, slot = _team(mesh, 1)
     if heuristic == K.HEUR_PAPER:
@@ -233,22 +233,22 @@ def test_colony_iterations_match_the_twins_in_turn(mesh, heuristic, rule, clamp)
     tau_e, tau_p = _random_pheromone(rng, n_col, mesh.n_nodes)
     seeds = rng.integers(0, 2**64, size=n_it, dtype=np.uint64)
 
-    def run(st, its, a0, a1, blocks):
+    def run(st, its, a0, a1):
         K.colony_iterations(mesh.neighbor, mesh.cost, mesh.nx, mesh.spacing_km, starts, heads,
                             targets, heuristic, ctg, slot, eps, st["tau_e"], st["tau_p"],
                             st["total"], n_col, alpha, beta, 1, seeds[its], its.start,
                             st["visited"], st["paths"], st["lens"], st["costs"],
                             st["cand_paths"], st["cand_lens"], st["cand_costs"], st["dead"],
-                            st["convergence"], rho, q, lo, hi, rule, clamp, blocks, a0, a1,
+                            st["convergence"], rho, q, lo, hi, rule, clamp, a0, a1,
                             a1 == n_ant)
 
-    st = _colony_state(mesh, tau_e, tau_p, n_col, n_ant, max_steps, n_keep, n_it)
+    st = _colony_state(mesh, tau_e, tau_p, n_col, n_ant, max_steps, n_keep, n_it, 2)
     want_e, want_p = tau_e.copy(), tau_p.copy()
     want_dead = np.zeros(n_col, dtype=np.int64)
     kept = [[] for _ in range(n_col)]
     for it in range(n_it):
         for a0, a1 in ((0, 4), (4, n_ant)):  # an iteration's ants in two calls, as one
-            run(st, slice(it, it + 1), a0, a1, 3)
+            run(st, slice(it, it + 1), a0, a1)
         walks = naive.walk_colonies(mesh.neighbor, mesh.cost, mesh.nx, mesh.spacing_km,
                                     starts, heads, targets, heuristic, ctg, slot, eps, want_e,
                                     want_p, n_col, alpha, beta, 1, seeds[it], n_ant, max_steps)
@@ -268,10 +268,10 @@ def test_colony_iterations_match_the_twins_in_turn(mesh, heuristic, rule, clamp)
         assert np.array_equal(st["tau_e"], want_e)
         assert np.array_equal(st["tau_p"], want_p)
         assert np.array_equal(st["total"], point_total(want_p))  # summed for the next one
-    at_once = _colony_state(mesh, tau_e, tau_p, n_col, n_ant, max_steps, n_keep, n_it)
-    run(at_once, slice(0, n_it), 0, n_ant, 1)
+    at_once = _colony_state(mesh, tau_e, tau_p, n_col, n_ant, max_steps, n_keep, n_it, 3)
+    run(at_once, slice(0, n_it), 0, n_ant)
     for name, value in st.items():
-        if name != "visited":  # scratch: which lane walks an ant depends on the batches
+        if name != "visited":  # scratch, one row per lane
             assert np.array_equal(at_once[name], value), name
 
 

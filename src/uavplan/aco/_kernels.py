@@ -236,15 +236,19 @@ def _deposit_amounts(costs, cand_costs, q, rule):
 
 
 @njit(cache=True)
-def _update_block(lo, hi, tau_e, tau_p, paths, lens, amounts, cand_paths, cand_lens, nx,
-                  keep, tau_min, tau_max, clamp):
-    """Every colony's pheromone update on nodes ``lo .. hi - 1``: evaporate, deposit the
-    ``amounts`` of :func:`_deposit_amounts`, clamp. Each value gets the same operations in
-    the same order as when a whole colony is updated at once."""
+def _update_run(s, e, tau_e, tau_p, paths, lens, amounts, cand_paths, cand_lens, nx, keep,
+                tau_min, tau_max, clamp):
+    """The pheromone update of (colony, node) pairs ``s .. e - 1``, colony by colony
+    (pair ``c * n_nodes + u``): evaporate, deposit the ``amounts`` of
+    :func:`_deposit_amounts`, clamp. Each value gets the same operations in the same order
+    as when a whole colony is updated at once."""
+    n_nodes = tau_p.shape[1]
     n_ant = paths.shape[1]
     tmin = np.float32(tau_min)
     tmax = np.float32(tau_max)
-    for c in range(tau_e.shape[0]):
+    for c in range(s // n_nodes, (e + n_nodes - 1) // n_nodes):
+        lo = max(s - c * n_nodes, 0)
+        hi = min(e - c * n_nodes, n_nodes)
         te = tau_e[c].reshape(-1)[8 * lo:8 * hi]
         tp = tau_p[c, lo:hi]
         te *= keep
@@ -268,28 +272,25 @@ def _update_block(lo, hi, tau_e, tau_p, paths, lens, amounts, cand_paths, cand_l
                 tp[i] = min(max(tp[i], tmin), tmax)
 
 
-def update_blocks(n_nodes: int, n_lanes: int) -> int:
-    """Node blocks of the pheromone update: one per lane, of at least 256 nodes."""
-    return max(1, min(n_lanes, n_nodes // 256))
-
-
 @njit(cache=True, parallel=True)
 def update_pheromone(tau_e, tau_p, paths, lens, costs, cand_paths, cand_lens, cand_costs, nx,
-                     rho, q, tau_min, tau_max, rule, clamp, n_blocks):
+                     rho, q, tau_min, tau_max, rule, clamp, n_lanes):
     """Evaporate, deposit ``Q / J_k`` on edges and nodes (Eqs. 12-17), clamp (Eq. 18).
 
     ``rule``: below-mean (the paper's rule 1: every living ant whose cost is at most its
     colony's mean), iteration-best, global-best (the colony's best candidate so far) or
     all ants (Ant System). Dead ants never deposit. ``clamp`` applies the Max-Min bounds.
-    The nodes are split into ``n_blocks`` blocks updated in parallel; the result does not
-    depend on how many.
+    The (colony, node) pairs are split into ``n_lanes`` runs updated in parallel, as
+    :func:`walk_colonies` splits the (colony, ant) pairs, so that a lane updates the
+    pheromone it has just read; the result does not depend on ``n_lanes``.
     """
     amounts = _deposit_amounts(costs, cand_costs, q, rule)
     keep = np.float32(1.0 - rho)
-    n = tau_p.shape[1]
-    for b in prange(n_blocks):
-        _update_block(b * n // n_blocks, (b + 1) * n // n_blocks, tau_e, tau_p, paths, lens,
-                      amounts, cand_paths, cand_lens, nx, keep, tau_min, tau_max, clamp)
+    pairs = tau_p.shape[0] * tau_p.shape[1]
+    for lane in prange(n_lanes):
+        _update_run(lane * pairs // n_lanes, (lane + 1) * pairs // n_lanes, tau_e, tau_p,
+                    paths, lens, amounts, cand_paths, cand_lens, nx, keep, tau_min, tau_max,
+                    clamp)
 
 
 @njit(cache=True)
@@ -350,8 +351,8 @@ def fill(tau_e, tau_p, value):
 def colony_iterations(neighbor, cost, nx, spacing, starts, heads, targets, heuristic, ctg,
                       ctg_slot, eps, tau_e, tau_p, point_total, n_uav, alpha, beta, turn, seeds,
                       it0, visited, paths, lens, costs, cand_paths, cand_lens, cand_costs,
-                      dead, convergence, rho, q, tau_min, tau_max, rule, clamp, n_blocks, a0,
-                      a1, update):
+                      dead, convergence, rho, q, tau_min, tau_max, rule, clamp, a0, a1,
+                      update):
     """Iterations ``it0 .. it0 + len(seeds) - 1`` of the colonies, iteration ``it0 + i``
     drawing from ``seeds[i]``: :func:`walk_colonies` and :func:`keep_candidates` for ants
     ``a0 .. a1 - 1``, each colony's dead ants added to ``dead`` and its cheapest candidate
@@ -359,15 +360,16 @@ def colony_iterations(neighbor, cost, nx, spacing, starts, heads, targets, heuri
     :func:`update_pheromone` over all ants with ``point_total`` summed again for the next
     iteration. Iteration ``it`` stamps its visits from ``it * n_colonies * n_ants``.
 
-    Two parallel sections per iteration: the walks, over the lanes, then the update and
-    the sum, over ``n_blocks`` node blocks (see :func:`update_pheromone`); the candidates
-    are kept in between, serially. The walks read the pheromone of the previous iteration
+    Three parallel sections per iteration, each over the lanes (``visited.shape[0]``):
+    the walks, the update (see :func:`update_pheromone`) and the sum; the candidates are
+    kept between the first two, serially. The walks read the pheromone of the previous iteration
     only, so the ants run independently. Walking an iteration's ants in several calls
     (``update`` on the last) gives the same result as one call, and so does running the
     iterations one call at a time; the caller may stop between calls.
     """
     n_col, n_ant = costs.shape
     n = tau_p.shape[1]
+    n_lanes = visited.shape[0]
     keep = np.float32(1.0 - rho)
     for i in range(seeds.shape[0]):
         it = it0 + i
@@ -383,10 +385,13 @@ def colony_iterations(neighbor, cost, nx, spacing, starts, heads, targets, heuri
             convergence[it, c] = cand_costs[c, 0]
         if update:
             amounts = _deposit_amounts(costs, cand_costs, q, rule)
-            for b in prange(n_blocks):
-                lo, hi = b * n // n_blocks, (b + 1) * n // n_blocks
-                _update_block(lo, hi, tau_e, tau_p, paths, lens, amounts, cand_paths,
-                              cand_lens, nx, keep, tau_min, tau_max, clamp)
+            pairs = n_col * n
+            for lane in prange(n_lanes):
+                _update_run(lane * pairs // n_lanes, (lane + 1) * pairs // n_lanes, tau_e,
+                            tau_p, paths, lens, amounts, cand_paths, cand_lens, nx, keep,
+                            tau_min, tau_max, clamp)
+            for lane in prange(n_lanes):
+                lo, hi = lane * n // n_lanes, (lane + 1) * n // n_lanes
                 point_total[lo:hi] = 0.0
                 for c in range(n_col):
                     for u in range(lo, hi):

@@ -192,7 +192,6 @@ class AntColonies:
         dead = np.zeros(n_col, dtype=np.int64)
         total = tp.sum(axis=0, dtype=np.float64)  # the kernel sums it again after an update
         visited = np.zeros((numba.get_num_threads(), mesh.n_nodes), dtype=np.int64)
-        blocks = K.update_blocks(mesh.n_nodes, len(visited))
         seeds = rng.integers(0, 2**64, size=self.iterations, dtype=np.uint64)
         # one kernel call walks at most about STEP_BUDGET ant-steps (several iterations when
         # they are small, a batch of an iteration's ants when it is large), so that a
@@ -217,7 +216,7 @@ class AntColonies:
                     heur, ctg, ctg_slot, eps, te, tp, total, n_col, self.alpha, self.beta,
                     turn, seeds[it:done], it, visited, paths, lens, costs, cand_paths,
                     cand_lens, cand_costs, dead, convergence, self.rho, self.q, self.tau_min,
-                    self.tau_max, rule, self.max_min, blocks, a0, a1, a1 == m,
+                    self.tau_max, rule, self.max_min, a0, a1, a1 == m,
                 )
                 if a1 < m and deadline is not None and time.perf_counter() > deadline:
                     timed_out = True
