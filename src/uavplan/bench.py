@@ -46,7 +46,8 @@ sense of the target and its ants die out on such meshes); each run in a fresh pr
 whose peak RSS (interpreter and numba included) is reported. ``threads``: the default
 planner on 5 crowded scenarios, and on one map of 20 UAVs on a 201 x 201 mesh, with 1 and
 2 numba threads, timing the colonies alone (:meth:`uavplan.aco.AntColonies.solve`) and
-the whole plan; best of 3 each. The machine's load average is kept with every run
+the whole plan: the colonies 7 times per thread count, 1 and 2 threads in turn, the whole
+plan 3 times; the fastest of each. The machine's load average is kept with every run
 (``load_1min_max``): other work on the cores makes threads look slower.
 
 Rows
@@ -127,6 +128,8 @@ PAPER_RATIO_MAX = 1.02
 LARGE_TIME_MAX_S = 10.0
 LARGE_RSS_MAX_MB = 2048.0
 SPEEDUP_MIN = 1.6
+#: Timed colony solves per scenario and thread count in the threads suite.
+SOLVE_ROUNDS = 7
 
 
 @dataclass(frozen=True)
@@ -393,7 +396,11 @@ def _thread_label(n: int) -> str:
 
 
 def _threads_suite(groups, runs, notes, tick) -> None:
-    """Each (suite, items) group with 1 and 2 numba threads, best of 3; exact alongside."""
+    """Each (suite, items) group with 1 and 2 numba threads; exact alongside.
+
+    A scenario's colony solve is timed :data:`SOLVE_ROUNDS` times on each thread count,
+    the counts alternating, and the fastest of each kept; its whole plan, best of 3.
+    """
     available = numba.config.NUMBA_NUM_THREADS
     counts = (1, 2) if available >= 2 else (1,)
     if available < 2:
@@ -417,13 +424,20 @@ def _threads_suite(groups, runs, notes, tick) -> None:
                                    np.random.default_rng(seed), ctg, slot)
                     return time.perf_counter() - t0
 
+                best_solve = dict.fromkeys(counts, math.inf)
+                for n in counts:  # warm
+                    numba.set_num_threads(n)
+                    solve()
+                for _ in range(SOLVE_ROUNDS):  # alternating, so that both see the same machine
+                    for n in counts:
+                        numba.set_num_threads(n)
+                        best_solve[n] = min(best_solve[n], solve())
                 for n in counts:
                     numba.set_num_threads(n)
-                    solve()  # warm
-                    solve_s = min(solve() for _ in range(3))
                     plans = [plan_team(sc, seed=seed) for _ in range(4)][1:]
                     best = min(plans, key=lambda q: q.plan_s)
-                    runs[(suite, _thread_label(n))].append(_run_of(best, sc, solve_s=solve_s))
+                    runs[(suite, _thread_label(n))].append(
+                        _run_of(best, sc, solve_s=best_solve[n]))
                     tick()
                 numba.set_num_threads(before)
                 exact = with_planner(sc, **PLANNERS["exact"])
