@@ -362,18 +362,17 @@ def colony_iterations(neighbor, cost, nx, spacing, starts, heads, targets, heuri
 
     Three parallel sections per iteration, each over the lanes (``visited.shape[0]``):
     the walks, the update (see :func:`update_pheromone`) and the sum; the candidates are
-    kept between the first two, serially. The walks read the pheromone of the previous iteration
-    only, so the ants run independently. Walking an iteration's ants in several calls
+    kept between the first two, serially. The walks read the pheromone of the previous
+    iteration only, so the ants run independently. Walking an iteration's ants in several calls
     (``update`` on the last) gives the same result as one call, and so does running the
     iterations one call at a time; the caller may stop between calls.
     """
     n_col, n_ant = costs.shape
     n = tau_p.shape[1]
     n_lanes = visited.shape[0]
-    keep = np.float32(1.0 - rho)
     for i in range(seeds.shape[0]):
         it = it0 + i
-        for lane in prange(visited.shape[0]):
+        for lane in prange(n_lanes):
             _walk_lane(lane, neighbor, cost, nx, spacing, starts, heads, targets, heuristic,
                        ctg, ctg_slot, eps, tau_e, tau_p, point_total, n_uav, alpha, beta, turn,
                        seeds[i], visited, it * n_col * n_ant, paths, lens, costs, a0, a1)
@@ -384,12 +383,8 @@ def colony_iterations(neighbor, cost, nx, spacing, starts, heads, targets, heuri
                     dead[c] += 1
             convergence[it, c] = cand_costs[c, 0]
         if update:
-            amounts = _deposit_amounts(costs, cand_costs, q, rule)
-            pairs = n_col * n
-            for lane in prange(n_lanes):
-                _update_run(lane * pairs // n_lanes, (lane + 1) * pairs // n_lanes, tau_e,
-                            tau_p, paths, lens, amounts, cand_paths, cand_lens, nx, keep,
-                            tau_min, tau_max, clamp)
+            update_pheromone(tau_e, tau_p, paths, lens, costs, cand_paths, cand_lens,
+                             cand_costs, nx, rho, q, tau_min, tau_max, rule, clamp, n_lanes)
             for lane in prange(n_lanes):
                 lo, hi = lane * n // n_lanes, (lane + 1) * n // n_lanes
                 point_total[lo:hi] = 0.0
