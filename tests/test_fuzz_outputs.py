@@ -107,6 +107,20 @@ def test_found_a_threat_far_outside_the_region_is_refused(files):
         check_output(data, "f.json")
 
 
+def test_found_a_null_flown_length_falls_back_to_the_path_length(files):
+    """``flown_length_km: null`` on a plan and its candidates (the file format allows it)
+    made the ETA figure format None."""
+    data = json.loads(json.dumps(files["mission"]))
+    u = data["plans"][0]["uavs"][0]
+    u["flown_length_km"] = None
+    for cand in u["candidates"]:
+        cand["flown_length_km"] = None
+    check_output(data, "f.json")
+    eta = plotting.figures(data)["eta"]
+    labels = [t.get_text() for t in eta.axes[0].texts]
+    assert f" {u['candidates'][0]['length_km']:.1f} km" in [x.split(" (")[0] for x in labels]
+
+
 def test_found_a_flown_length_beyond_the_drawn_path_is_refused(files):
     """A flown_length_km of 1.5 million km asked the CSV export for billions of rows."""
     data = json.loads(json.dumps(files["result"]))

@@ -24,7 +24,7 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Circle, Patch, Rectangle
 from matplotlib.ticker import MaxNLocator
 
-from .report import is_mission, plans_of, scenario_of, threats_at
+from .report import flown_km, is_mission, plans_of, scenario_of, threats_at
 
 __all__ = [
     "FIGURES",
@@ -203,7 +203,7 @@ def _battlefield(m: _Map) -> Figure:
         c = m.colors[u["id"]]
         ax.plot(*_xy(u["waypoints_km"]).T, ".", ms=2.5, color=c, alpha=0.6, zorder=4)
         ax.plot(*xy.T, color=c, lw=2.0, zorder=5)
-        length = u.get("flown_length_km") or u.get("length_km") or 0.0
+        length = flown_km(u)
         speed = f", {u['speed_mps']:.0f} m/s" if u["speed_mps"] else ""
         labels[u["id"]] = f"{u['id']}: {length:.1f} km{speed}"
     m.ends(ax)
@@ -265,7 +265,7 @@ def _eta(m: _Map) -> Figure:
                 chosen = cand.get("chosen", False)
                 ax.barh(y, hi - lo, left=lo, height=0.7, color=c, alpha=0.95 if chosen else 0.35,
                         ec="k" if chosen else "none", lw=1.0)
-                length = cand.get("flown_length_km", cand.get("length_km", 0.0))
+                length = flown_km(cand)
                 note = ""
                 if chosen:
                     hold = u.get("hold")

@@ -276,6 +276,13 @@ def scenario_of(data: dict) -> Scenario:
     return parse_scenario(data["scenario_data"], "scenario_data")
 
 
+def flown_km(d: dict) -> float:
+    """The flown length of a UAV plan or candidate (``flown_length_km``, which counts
+    holding loops and may be ``null``), else its path length, else 0."""
+    x = d.get("flown_length_km")
+    return x if x is not None else d.get("length_km") or 0.0
+
+
 def plans_of(data: dict) -> list[dict]:
     """Every team plan: the pre-plan first, then one per replanning."""
     return list(data["plans"]) if is_mission(data) else [data]
@@ -342,7 +349,7 @@ def uav_rows(data: dict) -> list[dict]:
         row = {
             "id": uid,
             "status": u.get("status", ""),
-            "length_km": u.get("flown_length_km", u.get("length_km")),
+            "length_km": flown_km(u),
             "speed_mps": u["speed_mps"],
             "eta_s": plan["eta_s"],
             "arrival_s": u.get("arrival_s"),
