@@ -363,9 +363,9 @@ def colony_iterations(neighbor, cost, nx, spacing, starts, heads, targets, heuri
     Three parallel sections per iteration, each over the lanes (``visited.shape[0]``):
     the walks, the update (see :func:`update_pheromone`) and the sum; the candidates are
     kept between the first two, serially. The walks read the pheromone of the previous
-    iteration only, so the ants run independently. Walking an iteration's ants in several calls
-    (``update`` on the last) gives the same result as one call, and so does running the
-    iterations one call at a time; the caller may stop between calls.
+    iteration only, so the ants run independently. Walking an iteration's ants in several
+    calls (``update`` on the last) gives the same result as one call, and so does running
+    the iterations one call at a time; the caller may stop between calls.
     """
     n_col, n_ant = costs.shape
     n = tau_p.shape[1]
