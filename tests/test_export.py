@@ -71,20 +71,26 @@ def test_wpl_missions_load_in_pymavlink_and_map_back_to_the_planned_km(
         assert len(nav) < len(u["waypoints_km"])  # corners only, not every mesh node
 
 
-def test_holding_loops_become_one_loiter_turns_item(result_data):
+@pytest.mark.parametrize(("clockwise", "side"), [(None, 1.0), (False, 1.0), (True, -1.0)])
+def test_holding_loops_become_one_loiter_turns_item(result_data, clockwise, side):
     data = copy.deepcopy(result_data)
     u = data["uavs"][0]
     u["hold"] = {"loops": 2, "radius_km": 1.5}
+    if clockwise is not None:
+        u["hold"]["clockwise"] = clockwise
     origin = scenario_of(data).origin
     lines = export.wpl_text(u, origin).splitlines()[1:]
     rows = [ln.split("\t") for ln in lines]
     loiter = [r for r in rows if int(r[3]) == export.MAV_CMD_NAV_LOITER_TURNS]
     assert len(loiter) == 1 and int(loiter[0][0]) == 2
     turns, radius_m = float(loiter[0][4]), float(loiter[0][6])
-    assert turns == 2 and radius_m == -1500.0  # counter-clockwise, as the smoother flies
+    # MAVLink: a negative radius loiters counter-clockwise, as the smoother flies by default
+    assert turns == 2 and radius_m == -side * 1500.0
     centre = _enu_km([float(loiter[0][8])], [float(loiter[0][9])], origin.alt_m, origin)[0]
-    start = np.asarray(u["waypoints_km"][0])
+    start, second = np.asarray(u["waypoints_km"][0]), np.asarray(u["waypoints_km"][1])
     assert np.hypot(*(centre - start)) == pytest.approx(1.5, abs=1e-6)
+    leg, to_centre = second - start, centre - start
+    assert np.sign(leg[0] * to_centre[1] - leg[1] * to_centre[0]) == side  # left or right
 
 
 def test_qgc_plan_has_the_speed_item_and_the_same_waypoints(result_data, tmp_path):

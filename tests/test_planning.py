@@ -147,11 +147,37 @@ def test_holding_loops_when_windows_do_not_meet():
     assert plan.status == "ok"
     assert_simultaneous(plan)
     short = plan.uavs[1]
-    loops, radius = short.hold
+    loops, radius, clockwise = short.hold
     assert loops >= 1 and radius >= sc.uavs[1].min_turn_radius_km - 1e-12
+    assert not clockwise  # no threat anywhere: the default way round
     no_hold = plan_team(small(sc, hold=False))
     assert no_hold.status == "no_simultaneous_arrival"
     assert no_hold.eta_s is None
+
+
+def _loop_points(u):
+    """Points along a UAV's holding loops (the start of its trajectory)."""
+    loops, radius, _ = u.hold
+    return u.trajectory.at(np.linspace(0.0, 2 * math.pi * radius * loops, 400))
+
+
+def test_holding_loops_go_round_the_way_without_threat():
+    legs = [((1, 1), (3, 10)), ((10, 1), (11, 2))]
+    free = plan_team(small(scenario_from(legs))).uavs[1]
+    _, radius, _ = free.hold
+    w = free.chosen.waypoints_km
+    left = np.array([w[0][1] - w[1][1], w[1][0] - w[0][0]]) / np.hypot(*(w[1] - w[0]))
+    far = {side: w[0] + side * 2 * radius * left for side in (1, -1)}  # far side of each way
+    sc = scenario_from(legs, threats=[(tuple(far[1]), 0.3 * radius, 1.0)])
+    plan = plan_team(small(sc))
+    held = plan.uavs[1]
+    assert held.hold[2] is True  # clockwise: the counter-clockwise circle meets the threat
+    assert not Mesh.from_scenario(sc).in_threat(*_loop_points(held).T).any()
+    assert not any("holding loop passes through" in n for n in plan.notes)
+    both = scenario_from(legs, threats=[(tuple(far[s]), 0.3 * radius, 1.0) for s in (1, -1)])
+    plan = plan_team(small(both))
+    assert plan.uavs[1].hold is not None
+    assert "UAV-2: its holding loop passes through a threat either way round" in plan.notes
 
 
 def _shared_total(paths):

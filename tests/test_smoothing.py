@@ -128,3 +128,13 @@ def test_holding_loops_add_whole_circles():
     assert np.allclose(held.at(back + 1.0), [1, 0], atol=1e-9)
     assert held.min_radius_km == pytest.approx(0.5)
 
+
+@pytest.mark.parametrize(("clockwise", "side"), [(False, 1.0), (True, -1.0)])
+def test_holding_loops_turn_left_or_right(clockwise, side):
+    """Counter-clockwise loops lie left of the first leg, clockwise ones right of it."""
+    held = smooth_path([(0, 0), (5, 0)], 0.5, 1, 0.7, hold_clockwise=clockwise)
+    quarter = 0.5 * math.pi * 0.7
+    assert np.allclose(held.at(quarter), [0.7, side * 0.7], atol=1e-9)
+    assert np.allclose(held.at(2 * quarter), [0.0, side * 1.4], atol=1e-9)
+    assert held.length_km == pytest.approx(5 + 2 * math.pi * 0.7)
+

@@ -216,12 +216,15 @@ def _items(u: dict, origin: Origin) -> tuple[list[dict], tuple[float, float]]:
               "params": [_SPEED_TYPE_GROUND, speed, -1.0, 0.0, 0.0, 0.0, 0.0]}]
     hold = u.get("hold")
     if hold and hold.get("loops"):
-        # the smoother's holding loops: counter-clockwise circles tangent to the first leg
+        # the smoother's holding loops: circles tangent to the first leg, on its left when
+        # counter-clockwise (a negative loiter radius in MAVLink), else on its right
+        side = -1.0 if hold.get("clockwise") else 1.0
         d = corners[1] - corners[0]
         left = np.array([-d[1], d[0]]) / max(float(np.hypot(*d)), 1e-12)
-        c_lat, c_lon = to_geodetic(corners[0] + left * hold["radius_km"], origin)
+        c_lat, c_lon = to_geodetic(corners[0] + side * left * hold["radius_km"], origin)
         items.append({"command": MAV_CMD_NAV_LOITER_TURNS, "frame": _MAV_FRAME_GLOBAL,
-                      "params": [float(hold["loops"]), 0.0, -hold["radius_km"] * 1000.0, 1.0,
+                      "params": [float(hold["loops"]), 0.0,
+                                 -side * hold["radius_km"] * 1000.0, 1.0,
                                  float(c_lat), float(c_lon), alt]})
     for a, b in zip(lat, lon, strict=True):
         items.append({"command": MAV_CMD_NAV_WAYPOINT, "frame": _MAV_FRAME_GLOBAL,

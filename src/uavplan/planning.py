@@ -144,6 +144,8 @@ def _offer(mesh, cands: list, path, departure, uav) -> tuple[int, bool]:
 #: ``EXTRA_ORDERS_UAVS`` UAVs (each plan is one exact search per UAV).
 EXTRA_ORDERS = 4
 EXTRA_ORDERS_UAVS = 12
+#: Chords a holding circle is checked against the threats with.
+HOLD_SAMPLES = 72
 
 
 class _Occupancy:
@@ -180,6 +182,20 @@ def _reroute(mesh, i, choice, cands, departures, targets, turn) -> np.ndarray:
 
 def _mesh_cost(mesh: Mesh, nodes: np.ndarray) -> float:
     return float(mesh.cost[nodes[:-1], mesh.directions(nodes)].sum())
+
+
+def _hold_side(mesh: Mesh, waypoints_km, radius_km: float,
+               min_radius_km: float) -> tuple[bool, float]:
+    """Which way round a UAV holds: counter-clockwise unless the clockwise circle crosses
+    less threat (Eq. 2, the mesh's threats). Returns ``(clockwise, threat of that circle)``.
+    """
+    threat = []
+    for clockwise in (False, True):
+        ring = smooth_path(waypoints_km, min_radius_km, 1, radius_km, clockwise)
+        pts = ring.at(np.linspace(0.0, 2.0 * np.pi * radius_km, HOLD_SAMPLES + 1))
+        threat.append(float(segment_threat_cost(pts[:-1], pts[1:], mesh.threats).sum()))
+    clockwise = threat[1] < threat[0]
+    return clockwise, threat[clockwise]
 
 
 def plan_team(
@@ -325,11 +341,19 @@ def plan_team(
         elif timed_out and status == "ok":
             status = "timeout"
         traj = None
+        hold = None
         if chosen is not None:
             traj = chosen.trajectory
             if decision.hold[i] is not None:
                 loops, radius = decision.hold[i]
-                traj = smooth_path(chosen.waypoints_km, u.min_turn_radius_km, loops, radius)
+                clockwise, threat = _hold_side(mesh, chosen.waypoints_km, radius,
+                                               u.min_turn_radius_km)
+                if threat > 0:
+                    notes.append(f"{u.id}: its holding loop passes through a threat either "
+                                 "way round")
+                hold = (loops, radius, clockwise)
+                traj = smooth_path(chosen.waypoints_km, u.min_turn_radius_km, loops, radius,
+                                   clockwise)
         plans.append(
             UavPlan(
                 id=u.id,
@@ -342,7 +366,7 @@ def plan_team(
                 else departures[i].offset_s + traj.length_km * 1000.0 / decision.speed_mps[i],
                 departure_s=departures[i].offset_s,
                 trajectory=traj,
-                hold=decision.hold[i],
+                hold=hold,
                 windows_s=decision.windows[i],
                 start_heading=departures[i].heading,
                 speed_range_mps=tuple(u.speed_mps),

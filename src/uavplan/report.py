@@ -17,7 +17,14 @@ from pathlib import Path
 from typing import Annotated, Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    StrictBool,
+    ValidationError,
+    model_validator,
+)
 
 from .results import write_atomic
 from .scenario import Scenario, ScenarioError, describe_error, parse_scenario, read_tree
@@ -74,6 +81,7 @@ class _Candidate(_Read):
 class _Hold(_Read):
     loops: int = Field(ge=1, le=10_000)
     radius_km: Positive
+    clockwise: StrictBool = False
 
 
 class _PlanUav(_Read):

@@ -61,7 +61,7 @@ class UavPlan:
     arrival_s: float | None
     departure_s: float
     trajectory: Trajectory | None  # flown: holding loops then the smoothed chosen path
-    hold: tuple[int, float] | None
+    hold: tuple[int, float, bool] | None  # loops, radius (km), clockwise
     windows_s: list[tuple[float, float]]
     start_heading: int
     speed_range_mps: tuple[float, float] = (0.0, 0.0)
@@ -100,7 +100,8 @@ class UavPlan:
             ],
             "smoothed_km": traj.sample(SAMPLE_KM).tolist() if traj else [],
             "min_turn_radius_km": traj.min_radius_km if traj else None,
-            "hold": {"loops": self.hold[0], "radius_km": self.hold[1]} if self.hold else None,
+            "hold": {"loops": self.hold[0], "radius_km": self.hold[1],
+                     "clockwise": self.hold[2]} if self.hold else None,
             "arrival_windows_s": [list(w) for w in self.windows_s],
             "dead_ants": self.dead_ants,
         }

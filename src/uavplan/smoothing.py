@@ -104,6 +104,7 @@ def smooth_path(
     min_radius_km: float,
     hold_loops: int = 0,
     hold_radius_km: float = 0.0,
+    hold_clockwise: bool = False,
 ) -> Trajectory:
     """Fillet every corner of a polyline with an arc tangent to both segments (SPEC §5).
 
@@ -111,7 +112,8 @@ def smooth_path(
     tangent points; where they do not, the segments are shared between neighbouring
     corners in proportion to what each needs, and the radius shrinks to fit. Optionally
     ``hold_loops`` full circles of ``hold_radius_km`` are flown first, tangent to the
-    first segment, counter-clockwise. (The planners keep a margin from threats for the
+    first segment, counter-clockwise (on its left) or with ``hold_clockwise`` clockwise (on
+    its right). (The planners keep a margin from threats for the
     corners the arcs cut: see :meth:`uavplan.mesh.Mesh.from_scenario`.)
     """
     pts = merge_collinear(points)
@@ -138,8 +140,9 @@ def smooth_path(
     pieces = []
     if hold_loops > 0:
         x0, y0 = pts[0]
-        cx, cy = x0 - u[0, 1] * hold_radius_km, y0 + u[0, 0] * hold_radius_km
-        pieces.append([_ARC, x0, y0, cx, cy, hold_radius_km, 2.0 * np.pi * hold_loops])
+        side = -1.0 if hold_clockwise else 1.0
+        cx, cy = x0 - side * u[0, 1] * hold_radius_km, y0 + side * u[0, 0] * hold_radius_km
+        pieces.append([_ARC, x0, y0, cx, cy, hold_radius_km, side * 2.0 * np.pi * hold_loops])
     cur = pts[0]
     for i in range(len(theta)):
         v = pts[i + 1]
