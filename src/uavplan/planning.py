@@ -184,18 +184,19 @@ def _mesh_cost(mesh: Mesh, nodes: np.ndarray) -> float:
     return float(mesh.cost[nodes[:-1], mesh.directions(nodes)].sum())
 
 
-def _hold_side(mesh: Mesh, waypoints_km, radius_km: float,
-               min_radius_km: float) -> tuple[bool, float]:
-    """Which way round a UAV holds: counter-clockwise unless the clockwise circle crosses
-    less threat (Eq. 2, the mesh's threats). Returns ``(clockwise, threat of that circle)``.
-    """
-    threat = []
+def _held_trajectory(mesh: Mesh, waypoints_km, min_radius_km: float, loops: int,
+                     radius_km: float) -> tuple:
+    """The trajectory of a UAV that flies ``loops`` holding loops first, and which way
+    round: counter-clockwise unless the clockwise circle crosses less threat (Eq. 2, the
+    mesh's threats). Returns ``(trajectory, clockwise, threat of one loop)``."""
+    best = None
     for clockwise in (False, True):
-        ring = smooth_path(waypoints_km, min_radius_km, 1, radius_km, clockwise)
-        pts = ring.at(np.linspace(0.0, 2.0 * np.pi * radius_km, HOLD_SAMPLES + 1))
-        threat.append(float(segment_threat_cost(pts[:-1], pts[1:], mesh.threats).sum()))
-    clockwise = threat[1] < threat[0]
-    return clockwise, threat[clockwise]
+        traj = smooth_path(waypoints_km, min_radius_km, loops, radius_km, clockwise)
+        pts = traj.at(np.linspace(0.0, 2.0 * np.pi * radius_km, HOLD_SAMPLES + 1))
+        threat = float(segment_threat_cost(pts[:-1], pts[1:], mesh.threats).sum())
+        if best is None or threat < best[2]:
+            best = (traj, clockwise, threat)
+    return best
 
 
 def plan_team(
@@ -346,14 +347,12 @@ def plan_team(
             traj = chosen.trajectory
             if decision.hold[i] is not None:
                 loops, radius = decision.hold[i]
-                clockwise, threat = _hold_side(mesh, chosen.waypoints_km, radius,
-                                               u.min_turn_radius_km)
+                traj, clockwise, threat = _held_trajectory(
+                    mesh, chosen.waypoints_km, u.min_turn_radius_km, loops, radius)
                 if threat > 0:
                     notes.append(f"{u.id}: its holding loop passes through a threat either "
                                  "way round")
                 hold = (loops, radius, clockwise)
-                traj = smooth_path(chosen.waypoints_km, u.min_turn_radius_km, loops, radius,
-                                   clockwise)
         plans.append(
             UavPlan(
                 id=u.id,

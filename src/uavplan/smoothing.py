@@ -113,8 +113,8 @@ def smooth_path(
     corners in proportion to what each needs, and the radius shrinks to fit. Optionally
     ``hold_loops`` full circles of ``hold_radius_km`` are flown first, tangent to the
     first segment, counter-clockwise (on its left) or with ``hold_clockwise`` clockwise (on
-    its right). (The planners keep a margin from threats for the
-    corners the arcs cut: see :meth:`uavplan.mesh.Mesh.from_scenario`.)
+    its right). (The planners keep a margin from threats for the corners the arcs cut: see
+    :meth:`uavplan.mesh.Mesh.from_scenario`.)
     """
     pts = merge_collinear(points)
     if len(pts) < 2:
