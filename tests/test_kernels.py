@@ -8,6 +8,7 @@ import naive
 import numpy as np
 import pytest
 from conftest import cost_to_go_tables
+from numba import njit, prange
 
 from uavplan.aco import AntColonies
 from uavplan.aco import _kernels as K
@@ -151,6 +152,47 @@ def test_update_matches_twin(mesh, rule, clamp, heuristic, lanes):
                        mesh.nx, rho, q, lo, hi, rule, clamp, lanes)
     assert np.array_equal(tau_e, want_e)
     assert np.array_equal(tau_p, want_p)
+
+
+@njit(parallel=True)
+def _claim_counts(n_lanes, n_items):
+    """How often each item is claimed, and by which lane first, when ``n_lanes`` lanes
+    share ``n_items`` as the walks and the update do."""
+    claims = K._new_claims(n_lanes)
+    K._reset_claims(claims, n_lanes, n_items)
+    count = np.zeros(n_items, dtype=np.int64)
+    owner = np.full(n_items, -1, dtype=np.int64)
+    for lane in prange(n_lanes):
+        for k in range(n_lanes):
+            v = (lane + k) % n_lanes
+            i = K._claim(claims, v, n_lanes, n_items)
+            while i >= 0:
+                count[i] += 1
+                owner[i] = lane
+                i = K._claim(claims, v, n_lanes, n_items)
+    return count, owner
+
+
+@pytest.mark.parametrize(("n_lanes", "n_items"), [(1, 7), (2, 240), (3, 10), (5, 3), (4, 0)])
+def test_claims_hand_out_every_item_once(n_lanes, n_items):
+    count, owner = _claim_counts(n_lanes, n_items)
+    assert np.array_equal(count, np.ones(n_items, dtype=np.int64))
+    assert np.all((owner >= 0) & (owner < n_lanes))
+
+
+def test_claims_go_to_the_run_owner_first():
+    """One lane at a time: each lane finds its own run whole, none is left to help with."""
+    n_lanes, n_items = 3, 10
+    claims = K._new_claims(n_lanes)
+    K._reset_claims(claims, n_lanes, n_items)
+    got = []
+    for lane in range(n_lanes):
+        i = K._claim(claims, lane, n_lanes, n_items)
+        while i >= 0:
+            got.append((lane, i))
+            i = K._claim(claims, lane, n_lanes, n_items)
+    runs = [(v * n_items // n_lanes, (v + 1) * n_items // n_lanes) for v in range(n_lanes)]
+    assert got == [(v, i) for v, (lo, hi) in enumerate(runs) for i in range(lo, hi)]
 
 
 def test_keep_candidates_matches_twin(mesh):

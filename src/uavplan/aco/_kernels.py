@@ -12,7 +12,9 @@ one of 8 headings counter-clockwise from east; ``neighbor[n, d]`` is -1 off the 
 from __future__ import annotations
 
 import numpy as np
-from numba import njit, prange
+from numba import njit, prange, types
+from numba.core import cgutils
+from numba.extending import intrinsic
 
 HEUR_PAPER = 0
 HEUR_COST_TO_GO = 1
@@ -52,6 +54,52 @@ def _step_dir(a, b, nx):
     dx = b % nx - a % nx
     dy = b // nx - a // nx
     return DIR_OF[(dy + 1) * 3 + dx + 1]
+
+
+# -- work sharing between the lanes of a parallel section -------------------------------------
+
+#: int64 slots from one lane's claim counter to the next (128 bytes: no two share a line).
+CLAIM_STRIDE = 16
+
+
+@intrinsic
+def _fetch_add(typingctx, counter, index, value):
+    """``counter[index] += value`` as one atomic step (int64 array); returns the old value."""
+    if not (isinstance(counter, types.Array) and counter.dtype == types.int64):
+        return None
+    sig = types.int64(counter, types.intp, types.int64)
+
+    def codegen(context, builder, signature, args):
+        ary_t = signature.args[0]
+        ary = context.make_array(ary_t)(context, builder, args[0])
+        ptr = cgutils.get_item_pointer(context, builder, ary_t, ary, [args[1]])
+        return builder.atomic_rmw("add", ptr, args[2], "monotonic")
+
+    return sig, codegen
+
+
+@njit(cache=True)
+def _new_claims(n_lanes):
+    """Claim counters of ``n_lanes`` lanes, one per cache line (see :func:`_claim`)."""
+    return np.empty(n_lanes * CLAIM_STRIDE, dtype=np.int64)
+
+
+@njit(cache=True)
+def _reset_claims(claims, n_lanes, n_items):
+    """Lane ``v`` owns the run of items ``v * n_items // n_lanes`` onwards."""
+    for v in range(n_lanes):
+        claims[v * CLAIM_STRIDE] = v * n_items // n_lanes
+
+
+@njit(cache=True, inline="always")
+def _claim(claims, v, n_lanes, n_items):
+    """The next unclaimed item of lane ``v``'s run, or -1 when none is left.
+
+    Every item is claimed once. A lane claims its own run's items first and then helps the
+    other lanes with theirs, so a lane whose core is slow (a busy host) is not waited for.
+    """
+    i = _fetch_add(claims, v * CLAIM_STRIDE, 1)
+    return i if i < (v + 1) * n_items // n_lanes else -1
 
 
 # -- random draws: SplitMix64 streams, one per (iteration seed, colony, ant) -------------------
@@ -154,10 +202,11 @@ def _walk_ant(c, a, neighbor, cost, nx, spacing, start, hd, target, heuristic, c
 @njit(cache=True)
 def _walk_lane(lane, neighbor, cost, nx, spacing, starts, heads, targets, heuristic, ctg,
                ctg_slot, eps, tau_e, tau_p, point_total, n_uav, alpha, beta, turn, seed,
-               visited, stamp0, paths, lens, costs, a0, a1):
-    """Lane ``lane``'s share of ants ``a0 .. a1 - 1`` of every colony: its run of the
-    (colony, ant) pairs in order, so that a lane reads the pheromone of few colonies and
-    its share of it stays in its core's cache."""
+               visited, stamp0, paths, lens, costs, a0, a1, claims):
+    """Lane ``lane``'s walks among ants ``a0 .. a1 - 1`` of every colony: the (colony, ant)
+    pairs are split into one contiguous run per lane, so that a lane reads the pheromone of
+    few colonies and its share of it stays in its core's cache; a lane done with its run
+    walks the ants still left in the others' (see :func:`_claim`)."""
     n_lanes = visited.shape[0]
     n_ant = paths.shape[1]
     per = a1 - a0
@@ -165,13 +214,17 @@ def _walk_lane(lane, neighbor, cost, nx, spacing, starts, heads, targets, heuris
     opt = np.empty(8, dtype=np.int64)
     val = np.empty(8)
     n_all = paths.shape[0] * per
-    for i in range(lane * n_all // n_lanes, (lane + 1) * n_all // n_lanes):
-        c = i // per
-        a = a0 + i % per
-        _walk_ant(c, a, neighbor, cost, nx, spacing, starts[c], heads[c], targets[c],
-                  heuristic, ctg, ctg_slot[c], eps, tau_e, tau_p, point_total, n_uav, alpha,
-                  beta, turn, seed, visited[lane], stamp0 + c * n_ant + a + 1, paths, lens,
-                  costs, w, opt, val)
+    for k in range(n_lanes):
+        v = (lane + k) % n_lanes
+        i = _claim(claims, v, n_lanes, n_all)
+        while i >= 0:
+            c = i // per
+            a = a0 + i % per
+            _walk_ant(c, a, neighbor, cost, nx, spacing, starts[c], heads[c], targets[c],
+                      heuristic, ctg, ctg_slot[c], eps, tau_e, tau_p, point_total, n_uav,
+                      alpha, beta, turn, seed, visited[lane], stamp0 + c * n_ant + a + 1,
+                      paths, lens, costs, w, opt, val)
+            i = _claim(claims, v, n_lanes, n_all)
 
 
 @njit(cache=True, parallel=True)
@@ -191,10 +244,13 @@ def walk_colonies(neighbor, cost, nx, spacing, starts, heads, targets, heuristic
     ``point_total[u] - tau_p[c, u]``, the other colonies' point pheromone on ``u``
     (``point_total`` is the sum over all colonies, taken before the iteration).
     """
-    for lane in prange(visited.shape[0]):
+    n_lanes = visited.shape[0]
+    claims = _new_claims(n_lanes)
+    _reset_claims(claims, n_lanes, paths.shape[0] * paths.shape[1])
+    for lane in prange(n_lanes):
         _walk_lane(lane, neighbor, cost, nx, spacing, starts, heads, targets, heuristic, ctg,
                    ctg_slot, eps, tau_e, tau_p, point_total, n_uav, alpha, beta, turn, seed,
-                   visited, stamp0, paths, lens, costs, 0, paths.shape[1])
+                   visited, stamp0, paths, lens, costs, 0, paths.shape[1], claims)
 
 
 @njit(cache=True)
@@ -272,6 +328,10 @@ def _update_run(s, e, tau_e, tau_p, paths, lens, amounts, cand_paths, cand_lens,
                 tp[i] = min(max(tp[i], tmin), tmax)
 
 
+#: Blocks of (colony, node) pairs per lane in the pheromone update (see :func:`_claim`).
+UPDATE_BLOCKS = 8
+
+
 @njit(cache=True, parallel=True)
 def update_pheromone(tau_e, tau_p, paths, lens, costs, cand_paths, cand_lens, cand_costs, nx,
                      rho, q, tau_min, tau_max, rule, clamp, n_lanes):
@@ -282,15 +342,25 @@ def update_pheromone(tau_e, tau_p, paths, lens, costs, cand_paths, cand_lens, ca
     all ants (Ant System). Dead ants never deposit. ``clamp`` applies the Max-Min bounds.
     The (colony, node) pairs are split into ``n_lanes`` runs updated in parallel, as
     :func:`walk_colonies` splits the (colony, ant) pairs, so that a lane updates the
-    pheromone it has just read; the result does not depend on ``n_lanes``.
+    pheromone it has just read; a run is updated block by block (:data:`UPDATE_BLOCKS`),
+    and a lane done with its run takes the blocks left in the others'. The result depends
+    neither on ``n_lanes`` nor on which lane updates a block.
     """
     amounts = _deposit_amounts(costs, cand_costs, q, rule)
     keep = np.float32(1.0 - rho)
     pairs = tau_p.shape[0] * tau_p.shape[1]
+    n_blocks = n_lanes * UPDATE_BLOCKS
+    claims = _new_claims(n_lanes)
+    _reset_claims(claims, n_lanes, n_blocks)
     for lane in prange(n_lanes):
-        _update_run(lane * pairs // n_lanes, (lane + 1) * pairs // n_lanes, tau_e, tau_p,
-                    paths, lens, amounts, cand_paths, cand_lens, nx, keep, tau_min, tau_max,
-                    clamp)
+        for k in range(n_lanes):
+            v = (lane + k) % n_lanes
+            b = _claim(claims, v, n_lanes, n_blocks)
+            while b >= 0:
+                _update_run(b * pairs // n_blocks, (b + 1) * pairs // n_blocks, tau_e, tau_p,
+                            paths, lens, amounts, cand_paths, cand_lens, nx, keep, tau_min,
+                            tau_max, clamp)
+                b = _claim(claims, v, n_lanes, n_blocks)
 
 
 @njit(cache=True)
@@ -370,12 +440,15 @@ def colony_iterations(neighbor, cost, nx, spacing, starts, heads, targets, heuri
     n_col, n_ant = costs.shape
     n = tau_p.shape[1]
     n_lanes = visited.shape[0]
+    claims = _new_claims(n_lanes)
     for i in range(seeds.shape[0]):
         it = it0 + i
+        _reset_claims(claims, n_lanes, n_col * (a1 - a0))
         for lane in prange(n_lanes):
             _walk_lane(lane, neighbor, cost, nx, spacing, starts, heads, targets, heuristic,
                        ctg, ctg_slot, eps, tau_e, tau_p, point_total, n_uav, alpha, beta, turn,
-                       seeds[i], visited, it * n_col * n_ant, paths, lens, costs, a0, a1)
+                       seeds[i], visited, it * n_col * n_ant, paths, lens, costs, a0, a1,
+                       claims)
         for c in range(n_col):
             _keep_one(c, paths, lens, costs, cand_paths, cand_lens, cand_costs, a0, a1)
             for a in range(a0, a1):
