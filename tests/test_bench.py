@@ -7,6 +7,7 @@ import math
 import random
 
 import naive
+import numba
 import numpy as np
 import pytest
 from conftest import scenario_from
@@ -56,6 +57,24 @@ def test_bench_paper_suite_writes_sane_rows(tmp_path, no_peer):
     targets = [line for line in result.output.splitlines()
                if line.startswith(("met: ", "NOT met: "))]
     assert len(targets) == 4
+
+
+def test_threads_suite_times_each_scenario_on_both_counts(monkeypatch):
+    """Every scenario gets its fastest colony solve per thread count and the same plan
+    whatever the count; exact runs alongside as the cost bound."""
+    if numba.config.NUMBA_NUM_THREADS < 2:
+        pytest.skip("numba has one thread here")
+    monkeypatch.setattr(bench, "SOLVE_ROUNDS", 2)
+    items = bench._suite_scenarios("crowded", 2)
+    runs, notes = {}, []
+    bench._threads_suite([("t", items)], runs, notes, lambda: None)
+    one, two = runs[("t", bench._thread_label(1))], runs[("t", bench._thread_label(2))]
+    assert len(one) == len(two) == len(runs[("t", "exact")]) == 2
+    for a, b in zip(one, two, strict=True):
+        assert (a.threads, b.threads) == (1, 2)
+        assert 0 < a.solve_s < math.inf and 0 < b.solve_s < math.inf
+        assert (a.scenario, a.seed, a.cost, a.eta_s) == (b.scenario, b.seed, b.cost, b.eta_s)
+    assert [r.seed for r in one] == [seed for _, seed in items]
 
 
 def test_bench_rows_of_each_planner_share_scenarios_and_seeds(no_peer):

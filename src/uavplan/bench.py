@@ -129,7 +129,7 @@ LARGE_TIME_MAX_S = 10.0
 LARGE_RSS_MAX_MB = 2048.0
 SPEEDUP_MIN = 1.6
 #: Timed colony solves per scenario and thread count in the threads suite.
-SOLVE_ROUNDS = 7
+SOLVE_ROUNDS = 15
 
 
 @dataclass(frozen=True)
@@ -398,8 +398,10 @@ def _thread_label(n: int) -> str:
 def _threads_suite(groups, runs, notes, tick) -> None:
     """Each (suite, items) group with 1 and 2 numba threads; exact alongside.
 
-    A scenario's colony solve is timed :data:`SOLVE_ROUNDS` times on each thread count,
-    the counts alternating, and the fastest of each kept; its whole plan, best of 3.
+    A suite's colony solves are timed in :data:`SOLVE_ROUNDS` rounds, each solving every
+    scenario on 1 and then 2 threads, and a scenario keeps the fastest solve of each
+    count: both counts run through the same spells of the machine, spread over the whole
+    suite. A scenario's whole plan is timed best of 3.
     """
     available = numba.config.NUMBA_NUM_THREADS
     counts = (1, 2) if available >= 2 else (1,)
@@ -411,39 +413,44 @@ def _threads_suite(groups, runs, notes, tick) -> None:
             for n in counts:
                 runs[(suite, _thread_label(n))] = []
             runs[(suite, "exact")] = []
-            for sc, seed in items:
-                mesh = Mesh.from_scenario(sc)
-                args = _solve_inputs(sc, mesh)
-                turn = turn_steps(sc.planner.max_turn_deg)
-
-                def solve(sc=sc, mesh=mesh, args=args, turn=turn, seed=seed):
-                    starts, heads, targets, ctg, slot = args
-                    colonies = AntColonies.from_planner(sc.planner)
-                    t0 = time.perf_counter()
-                    colonies.solve(mesh, starts, heads, targets, turn,
-                                   np.random.default_rng(seed), ctg, slot)
-                    return time.perf_counter() - t0
-
-                best_solve = dict.fromkeys(counts, math.inf)
-                for n in counts:  # warm
+            solvers = [_colony_solver(sc, seed) for sc, seed in items]
+            best_solve = [dict.fromkeys(counts, math.inf) for _ in items]
+            for r in range(SOLVE_ROUNDS + 1):  # round 0 warms up
+                for n in counts:
                     numba.set_num_threads(n)
-                    solve()
-                for _ in range(SOLVE_ROUNDS):  # alternating, so that both see the same machine
-                    for n in counts:
-                        numba.set_num_threads(n)
-                        best_solve[n] = min(best_solve[n], solve())
+                    for best, solve in zip(best_solve, solvers, strict=True):
+                        t = solve()
+                        if r:
+                            best[n] = min(best[n], t)
+            for (sc, seed), best in zip(items, best_solve, strict=True):
                 for n in counts:
                     numba.set_num_threads(n)
                     plans = [plan_team(sc, seed=seed) for _ in range(4)][1:]
-                    best = min(plans, key=lambda q: q.plan_s)
+                    fastest = min(plans, key=lambda q: q.plan_s)
                     runs[(suite, _thread_label(n))].append(
-                        _run_of(best, sc, solve_s=best_solve[n]))
+                        _run_of(fastest, sc, solve_s=best[n]))
                     tick()
                 numba.set_num_threads(before)
                 exact = with_planner(sc, **PLANNERS["exact"])
                 runs[(suite, "exact")].append(_run_of(plan_team(exact, seed=seed), exact))
     finally:
         numba.set_num_threads(before)
+
+
+def _colony_solver(sc: Scenario, seed: int):
+    """A function that solves the scenario's colonies once, cold, and returns the seconds."""
+    mesh = Mesh.from_scenario(sc)
+    starts, heads, targets, ctg, slot = _solve_inputs(sc, mesh)
+    turn = turn_steps(sc.planner.max_turn_deg)
+
+    def solve() -> float:
+        colonies = AntColonies.from_planner(sc.planner)
+        t0 = time.perf_counter()
+        colonies.solve(mesh, starts, heads, targets, turn, np.random.default_rng(seed), ctg,
+                       slot)
+        return time.perf_counter() - t0
+
+    return solve
 
 
 # -- rows and targets --------------------------------------------------------------------------
