@@ -328,10 +328,6 @@ def _update_run(s, e, tau_e, tau_p, paths, lens, amounts, cand_paths, cand_lens,
                 tp[i] = min(max(tp[i], tmin), tmax)
 
 
-#: Blocks of (colony, node) pairs per lane in the pheromone update (see :func:`_claim`).
-UPDATE_BLOCKS = 8
-
-
 @njit(cache=True, parallel=True)
 def update_pheromone(tau_e, tau_p, paths, lens, costs, cand_paths, cand_lens, cand_costs, nx,
                      rho, q, tau_min, tau_max, rule, clamp, n_lanes):
@@ -342,14 +338,16 @@ def update_pheromone(tau_e, tau_p, paths, lens, costs, cand_paths, cand_lens, ca
     all ants (Ant System). Dead ants never deposit. ``clamp`` applies the Max-Min bounds.
     The (colony, node) pairs are split into ``n_lanes`` runs updated in parallel, as
     :func:`walk_colonies` splits the (colony, ant) pairs, so that a lane updates the
-    pheromone it has just read; a run is updated block by block (:data:`UPDATE_BLOCKS`),
-    and a lane done with its run takes the blocks left in the others'. The result depends
-    neither on ``n_lanes`` nor on which lane updates a block.
+    pheromone it has just read. A run is updated block by block, a block about one colony
+    (``n_colonies // n_lanes`` blocks per lane, at least one: a block that splits a colony
+    goes through its deposits again), and a lane done with its run takes the blocks left
+    in the others'. The result depends neither on ``n_lanes`` nor on which lane updates a
+    block.
     """
     amounts = _deposit_amounts(costs, cand_costs, q, rule)
     keep = np.float32(1.0 - rho)
     pairs = tau_p.shape[0] * tau_p.shape[1]
-    n_blocks = n_lanes * UPDATE_BLOCKS
+    n_blocks = n_lanes * max(1, tau_p.shape[0] // n_lanes)
     claims = _new_claims(n_lanes)
     _reset_claims(claims, n_lanes, n_blocks)
     for lane in prange(n_lanes):
