@@ -137,22 +137,28 @@ def smooth_path(
     tangent = want * np.minimum(scale[:-1], scale[1:])
     radius = tangent / half_tan
 
-    pieces = []
+    # per corner: a line up to its first tangent point, then its arc; a last line to the end
+    n = len(theta)
+    pieces = np.zeros((2 * n + 1, 7))
+    v = pts[1:-1]
+    a = v - u[:-1] * tangent[:, None]
+    b = v + u[1:] * tangent[:, None]
+    side = np.where(theta > 0, 1.0, -1.0)
+    c = a + (side * radius)[:, None] * np.stack([-u[:-1, 1], u[:-1, 0]], axis=1)
+    line_from = np.concatenate([pts[:1], b])  # the start, then each arc's end
+    pieces[0::2, 0] = _LINE
+    pieces[0::2, 1:3] = line_from
+    pieces[0:-1:2, 3:5] = a
+    pieces[-1, 3:5] = pts[-1]
+    pieces[1::2, 0] = _ARC
+    pieces[1::2, 1:3] = a
+    pieces[1::2, 3:5] = c
+    pieces[1::2, 5] = radius
+    pieces[1::2, 6] = theta
     if hold_loops > 0:
         x0, y0 = pts[0]
         side = -1.0 if hold_clockwise else 1.0
         cx, cy = x0 - side * u[0, 1] * hold_radius_km, y0 + side * u[0, 0] * hold_radius_km
-        pieces.append([_ARC, x0, y0, cx, cy, hold_radius_km, side * 2.0 * np.pi * hold_loops])
-    cur = pts[0]
-    for i in range(len(theta)):
-        v = pts[i + 1]
-        a = v - u[i] * tangent[i]
-        b = v + u[i + 1] * tangent[i]
-        pieces.append([_LINE, cur[0], cur[1], a[0], a[1], 0.0, 0.0])
-        side = 1.0 if theta[i] > 0 else -1.0
-        c = a + side * radius[i] * np.array([-u[i, 1], u[i, 0]])
-        pieces.append([_ARC, a[0], a[1], c[0], c[1], radius[i], theta[i]])
-        cur = b
-    end = pts[-1]
-    pieces.append([_LINE, cur[0], cur[1], end[0], end[1], 0.0, 0.0])
+        loop = [_ARC, x0, y0, cx, cy, hold_radius_km, side * 2.0 * np.pi * hold_loops]
+        pieces = np.concatenate([[loop], pieces])
     return _from_pieces(pieces)
