@@ -7,6 +7,7 @@ arrival needs a longer route) are arcs too.
 
 from __future__ import annotations
 
+import bisect
 from dataclasses import dataclass
 
 import numpy as np
@@ -45,7 +46,10 @@ class Trajectory:
 
     def at(self, s_km) -> np.ndarray:
         """Positions ``(..., 2)`` at arc lengths ``s_km`` (clamped to the trajectory)."""
-        s = np.clip(np.asarray(s_km, dtype=float), 0.0, self.length_km)
+        s = np.asarray(s_km, dtype=float)
+        if s.ndim == 0:
+            return self._at_one(float(s))
+        s = np.clip(s, 0.0, self.length_km)
         k = np.clip(np.searchsorted(self.cum_km, s, side="right") - 1, 0, len(self.pieces) - 1)
         p = self.pieces[k]
         local = s - self.cum_km[k]
@@ -60,6 +64,20 @@ class Trajectory:
         ay = p[..., 4] + r * np.sin(ang)
         arc = p[..., 0] == _ARC
         return np.stack([np.where(arc, ax, lx), np.where(arc, ay, ly)], axis=-1)
+
+    def _at_one(self, s: float) -> np.ndarray:
+        """:meth:`at` for one arc length, with the same arithmetic and no array overhead
+        (the mission asks for one position at a time)."""
+        cum = self.cum_km
+        s = min(max(s, 0.0), float(cum[-1]))
+        k = min(max(bisect.bisect_right(cum, s) - 1, 0), len(self.pieces) - 1)
+        kind, x0, y0, a, b, r, sweep = self.pieces[k]
+        local = s - cum[k]
+        if kind == _ARC:
+            ang = np.arctan2(y0 - b, x0 - a) + np.sign(sweep) * local / r
+            return np.array([a + r * np.cos(ang), b + r * np.sin(ang)])
+        frac = local / max(cum[k + 1] - cum[k], 1e-300)
+        return np.array([x0 + (a - x0) * frac, y0 + (b - y0) * frac])
 
     def sample(self, step_km: float) -> np.ndarray:
         """Points every ``step_km`` along the trajectory, both ends included."""
