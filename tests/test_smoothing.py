@@ -138,3 +138,18 @@ def test_holding_loops_turn_left_or_right(clockwise, side):
     assert np.allclose(held.at(2 * quarter), [0.0, side * 1.4], atol=1e-9)
     assert held.length_km == pytest.approx(5 + 2 * math.pi * 0.7)
 
+
+
+@pytest.mark.parametrize("hold", [(0, 0.0, False), (1, 0.5, True)])
+def test_one_arc_length_gives_the_same_point_as_an_array_of_them(hold):
+    """The scalar path of ``at`` (the mission's) and the array path agree exactly,
+    clamping included."""
+    pts = [(0, 0), (2, 0), (3, 1), (3, 3), (1, 4), (1, 4.5)]
+    traj = smooth_path(pts, 0.6, *hold)
+    s = np.concatenate([[-1.0, 0.0], traj.cum_km, np.linspace(0.01, traj.length_km, 37),
+                        [traj.length_km + 2.0]])
+    together = traj.at(s)
+    one_by_one = np.array([traj.at(float(x)) for x in s])
+    assert np.array_equal(one_by_one, together)
+    assert np.array_equal(traj.at(-1.0), traj.at(0.0))
+    assert np.array_equal(traj.at(traj.length_km + 2.0), traj.at(traj.length_km))
