@@ -163,13 +163,11 @@ def _claim_counts(n_lanes, n_items):
     count = np.zeros(n_items, dtype=np.int64)
     owner = np.full(n_items, -1, dtype=np.int64)
     for lane in prange(n_lanes):
-        for k in range(n_lanes):
-            v = (lane + k) % n_lanes
-            i = K._claim(claims, v, n_lanes, n_items)
-            while i >= 0:
-                count[i] += 1
-                owner[i] = lane
-                i = K._claim(claims, v, n_lanes, n_items)
+        i, k = K._next_claim(claims, lane, 0, n_lanes, n_items)
+        while i >= 0:
+            count[i] += 1
+            owner[i] = lane
+            i, k = K._next_claim(claims, lane, k, n_lanes, n_items)
     return count, owner
 
 

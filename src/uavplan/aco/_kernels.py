@@ -102,6 +102,19 @@ def _claim(claims, v, n_lanes, n_items):
     return i if i < (v + 1) * n_items // n_lanes else -1
 
 
+@njit(cache=True, inline="always")
+def _next_claim(claims, lane, k, n_lanes, n_items):
+    """``(item, k)``: lane ``lane``'s next item, from its own run (``k = 0``) or else from
+    the ``k``-th lane after it, and the ``k`` to pass on the next call; ``(-1, n_lanes)``
+    when every run is done. Start with ``k = 0``."""
+    while k < n_lanes:
+        i = _claim(claims, (lane + k) % n_lanes, n_lanes, n_items)
+        if i >= 0:
+            return i, k
+        k += 1
+    return -1, k
+
+
 # -- random draws: SplitMix64 streams, one per (iteration seed, colony, ant) -------------------
 
 GOLDEN = np.uint64(0x9E3779B97F4A7C15)
@@ -206,7 +219,7 @@ def _walk_lane(lane, neighbor, cost, nx, spacing, starts, heads, targets, heuris
     """Lane ``lane``'s walks among ants ``a0 .. a1 - 1`` of every colony: the (colony, ant)
     pairs are split into one contiguous run per lane, so that a lane reads the pheromone of
     few colonies and its share of it stays in its core's cache; a lane done with its run
-    walks the ants still left in the others' (see :func:`_claim`)."""
+    walks the ants still left in the others' (see :func:`_next_claim`)."""
     n_lanes = visited.shape[0]
     n_ant = paths.shape[1]
     per = a1 - a0
@@ -214,17 +227,15 @@ def _walk_lane(lane, neighbor, cost, nx, spacing, starts, heads, targets, heuris
     opt = np.empty(8, dtype=np.int64)
     val = np.empty(8)
     n_all = paths.shape[0] * per
-    for k in range(n_lanes):
-        v = (lane + k) % n_lanes
-        i = _claim(claims, v, n_lanes, n_all)
-        while i >= 0:
-            c = i // per
-            a = a0 + i % per
-            _walk_ant(c, a, neighbor, cost, nx, spacing, starts[c], heads[c], targets[c],
-                      heuristic, ctg, ctg_slot[c], eps, tau_e, tau_p, point_total, n_uav,
-                      alpha, beta, turn, seed, visited[lane], stamp0 + c * n_ant + a + 1,
-                      paths, lens, costs, w, opt, val)
-            i = _claim(claims, v, n_lanes, n_all)
+    i, k = _next_claim(claims, lane, 0, n_lanes, n_all)
+    while i >= 0:
+        c = i // per
+        a = a0 + i % per
+        _walk_ant(c, a, neighbor, cost, nx, spacing, starts[c], heads[c], targets[c],
+                  heuristic, ctg, ctg_slot[c], eps, tau_e, tau_p, point_total, n_uav, alpha,
+                  beta, turn, seed, visited[lane], stamp0 + c * n_ant + a + 1, paths, lens,
+                  costs, w, opt, val)
+        i, k = _next_claim(claims, lane, k, n_lanes, n_all)
 
 
 @njit(cache=True, parallel=True)
@@ -351,14 +362,12 @@ def update_pheromone(tau_e, tau_p, paths, lens, costs, cand_paths, cand_lens, ca
     claims = _new_claims(n_lanes)
     _reset_claims(claims, n_lanes, n_blocks)
     for lane in prange(n_lanes):
-        for k in range(n_lanes):
-            v = (lane + k) % n_lanes
-            b = _claim(claims, v, n_lanes, n_blocks)
-            while b >= 0:
-                _update_run(b * pairs // n_blocks, (b + 1) * pairs // n_blocks, tau_e, tau_p,
-                            paths, lens, amounts, cand_paths, cand_lens, nx, keep, tau_min,
-                            tau_max, clamp)
-                b = _claim(claims, v, n_lanes, n_blocks)
+        b, k = _next_claim(claims, lane, 0, n_lanes, n_blocks)
+        while b >= 0:
+            _update_run(b * pairs // n_blocks, (b + 1) * pairs // n_blocks, tau_e, tau_p,
+                        paths, lens, amounts, cand_paths, cand_lens, nx, keep, tau_min,
+                        tau_max, clamp)
+            b, k = _next_claim(claims, lane, k, n_lanes, n_blocks)
 
 
 @njit(cache=True)
