@@ -46,9 +46,9 @@ sense of the target and its ants die out on such meshes); each run in a fresh pr
 whose peak RSS (interpreter and numba included) is reported. ``threads``: the default
 planner on 5 crowded scenarios, and on one map of 20 UAVs on a 201 x 201 mesh, with 1 and
 2 numba threads, timing the colonies alone (:meth:`uavplan.aco.AntColonies.solve`) and
-the whole plan: the colonies 7 times per thread count, 1 and 2 threads in turn, the whole
-plan 3 times; the fastest of each. The machine's load average is kept with every run
-(``load_1min_max``): other work on the cores makes threads look slower.
+the whole plan: the colonies in 15 rounds that each solve every scenario on 1 and then 2
+threads, the whole plan 3 times; the fastest of each. The machine's load average is kept
+with every run (``load_1min_max``): other work on the cores makes threads look slower.
 
 Rows
 ----
