@@ -175,8 +175,8 @@ def smooth_path(
     pieces[1::2, 6] = theta
     if hold_loops > 0:
         x0, y0 = pts[0]
-        side = -1.0 if hold_clockwise else 1.0
-        cx, cy = x0 - side * u[0, 1] * hold_radius_km, y0 + side * u[0, 0] * hold_radius_km
-        loop = [_ARC, x0, y0, cx, cy, hold_radius_km, side * 2.0 * np.pi * hold_loops]
+        left = -1.0 if hold_clockwise else 1.0  # the loop's centre: left of the first leg
+        cx, cy = x0 - left * u[0, 1] * hold_radius_km, y0 + left * u[0, 0] * hold_radius_km
+        loop = [_ARC, x0, y0, cx, cy, hold_radius_km, left * 2.0 * np.pi * hold_loops]
         pieces = np.concatenate([[loop], pieces])
     return _from_pieces(pieces)
