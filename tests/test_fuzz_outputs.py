@@ -127,3 +127,13 @@ def test_found_a_flown_length_beyond_the_drawn_path_is_refused(files):
     data["uavs"][0]["flown_length_km"] = 1.5e6
     with pytest.raises(ScenarioError, match=r"uavs\[0\].flown_length_km: .* longer than"):
         check_output(data, "f.json")
+
+
+def test_found_a_tiny_speed_is_refused_by_the_csv_export(files):
+    """A speed_mps of 1e-300 asked the CSV export for an array too large to allocate."""
+    data = json.loads(json.dumps(files["result"]))
+    data["uavs"][0]["speed_mps"] = 1e-300
+    check_output(data, "f.json")
+    with pytest.raises(ScenarioError, match=r"speed_mps 1e-300 .* more than 10,000,000 CSV"):
+        export.export_files(data, "csv", "out")
+    export.export_files(data, "geojson", "out")  # the other formats have no time axis

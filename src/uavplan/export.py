@@ -104,6 +104,10 @@ def _corners(u: dict) -> np.ndarray:
     return merge_collinear(u["waypoints_km"])
 
 
+#: Rows of one UAV's timed trajectory in a CSV export at most.
+MAX_CSV_ROWS = 10_000_000
+
+
 def _timed_plan(u: dict, dt_s: float) -> np.ndarray:
     """Rows ``t_s, x_km, y_km, speed_mps`` of a planned trajectory sampled every ``dt_s``."""
     speed = _need_speed(u["id"], u)
@@ -112,7 +116,13 @@ def _timed_plan(u: dict, dt_s: float) -> np.ndarray:
     length_km = u.get("flown_length_km") or float(np.hypot(*np.diff(pts, axis=0).T).sum())
     s = np.linspace(0.0, length_km, len(pts))
     t0 = float(u.get("departure_s") or 0.0)
-    t_end = t0 + length_km * 1000.0 / speed
+    flight_s = length_km * 1000.0 / speed
+    if not flight_s / dt_s <= MAX_CSV_ROWS:
+        raise ScenarioError(
+            f"uav {u['id']!r}: speed_mps {speed:g} over {length_km:.6g} km is a "
+            f"{flight_s:.4g} s flight, more than {MAX_CSV_ROWS:,} CSV rows at dt_s {dt_s:g}"
+        )
+    t_end = t0 + flight_s
     t = np.arange(t0, t_end, dt_s)
     t = np.append(t, t_end) if len(t) == 0 or t_end - t[-1] > 1e-9 else t
     s_t = (t - t0) * speed / 1000.0
