@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import copy
 import json
+import re
 
 import pytest
 from hypothesis import HealthCheck, given, settings
@@ -133,7 +134,26 @@ def test_found_a_tiny_speed_is_refused_by_the_csv_export(files):
     """A speed_mps of 1e-300 asked the CSV export for an array too large to allocate."""
     data = json.loads(json.dumps(files["result"]))
     data["uavs"][0]["speed_mps"] = 1e-300
+    uav = next(u for u in data["scenario_data"]["uavs"] if u["id"] == data["uavs"][0]["id"])
+    uav["speed_mps"][0] = 1e-300  # in range, or check_output refuses it first
     check_output(data, "f.json")
     with pytest.raises(ScenarioError, match=r"speed_mps 1e-300 .* more than 10,000,000 CSV"):
         export.export_files(data, "csv", "out")
     export.export_files(data, "geojson", "out")  # the other formats have no time axis
+
+
+@pytest.mark.parametrize("factor", [0.5, 2.0])
+def test_a_planned_speed_outside_the_uavs_range_is_refused(files, factor):
+    """A plan may only give a UAV a speed it can fly (SPEC §5), in a result or a mission."""
+    for kind, where in (("result", "uavs[0]"), ("mission", "plans[0].uavs[0]")):
+        data = json.loads(json.dumps(files[kind]))
+        plan = data["plans"][0] if kind == "mission" else data
+        u = plan["uavs"][0]
+        lo, hi = next(x["speed_mps"] for x in data["scenario_data"]["uavs"]
+                      if x["id"] == u["id"])
+        u["speed_mps"] = (lo if factor < 1 else hi) * factor
+        with pytest.raises(ScenarioError, match=rf"{re.escape(where)}.speed_mps: .* outside the "
+                                                rf"speed range .* of UAV '{u['id']}'"):
+            check_output(data, "f.json")
+        u["speed_mps"] = lo if factor < 1 else hi  # the bounds themselves are flyable
+        check_output(data, "f.json")

@@ -251,21 +251,26 @@ def check_output(data: object, source: str = "input") -> dict:
         checked = model.model_validate(data)
     except ValidationError as err:
         raise ScenarioError(f"{source}: {describe_error(err)}") from None
-    ids = {u.id for u in sc.uavs}
+    speeds = {u.id: u.speed_mps for u in sc.uavs}
     plans = [checked] if fmt == RESULT_FORMAT else checked.plans
     for k, plan in enumerate(plans):
         where = "uavs" if fmt == RESULT_FORMAT else f"plans[{k}].uavs"
-        stray = [u.id for u in plan.uavs if u.id not in ids]
+        stray = [u.id for u in plan.uavs if u.id not in speeds]
         if stray:
             raise ScenarioError(f"{source}: {where}: UAV {stray[0]!r} is not in scenario_data")
         for j, u in enumerate(plan.uavs):
+            lo, hi = speeds[u.id]
+            if u.speed_mps is not None and not lo * (1 - 1e-9) <= u.speed_mps <= hi * (1 + 1e-9):
+                raise ScenarioError(
+                    f"{source}: {where}[{j}].speed_mps: {u.speed_mps:g} is outside the "
+                    f"speed range [{lo:g}, {hi:g}] m/s of UAV {u.id!r}")
             if u.flown_length_km is not None and u.flown_length_km > _drawn_km(u) * 1.01 + 0.1:
                 raise ScenarioError(
                     f"{source}: {where}[{j}].flown_length_km: {u.flown_length_km:g} is longer "
                     f"than its smoothed_km and holding loops ({_drawn_km(u):.3f} km)")
     _within_region(checked, plans, sc, source)
     if fmt == MISSION_FORMAT:
-        if sorted(u.id for u in checked.uavs) != sorted(ids):
+        if sorted(u.id for u in checked.uavs) != sorted(speeds):
             raise ScenarioError(f"{source}: uavs: the UAVs differ from scenario_data's")
         n = len(sc.all_threats())
         if any(t.index >= n for t in checked.threats) or any(
