@@ -349,16 +349,15 @@ def update_pheromone(tau_e, tau_p, paths, lens, costs, cand_paths, cand_lens, ca
     all ants (Ant System). Dead ants never deposit. ``clamp`` applies the Max-Min bounds.
     The (colony, node) pairs are split into ``n_lanes`` runs updated in parallel, as
     :func:`walk_colonies` splits the (colony, ant) pairs, so that a lane updates the
-    pheromone it has just read. A run is updated block by block, a block about one colony
-    (``n_colonies // n_lanes`` blocks per lane, at least one: a block that splits a colony
-    goes through its deposits again), and a lane done with its run takes the blocks left
-    in the others'. The result depends neither on ``n_lanes`` nor on which lane updates a
-    block.
+    pheromone it has just read. A run is updated block by block, a block one colony (or,
+    with fewer colonies than lanes, a piece of one: a block that splits a colony goes
+    through its deposits again), and a lane done with its run takes the blocks left in the
+    others'. The result depends neither on ``n_lanes`` nor on which lane updates a block.
     """
     amounts = _deposit_amounts(costs, cand_costs, q, rule)
     keep = np.float32(1.0 - rho)
     pairs = tau_p.shape[0] * tau_p.shape[1]
-    n_blocks = n_lanes * max(1, tau_p.shape[0] // n_lanes)
+    n_blocks = max(tau_p.shape[0], n_lanes)
     claims = _new_claims(n_lanes)
     _reset_claims(claims, n_lanes, n_blocks)
     for lane in prange(n_lanes):
