@@ -60,6 +60,17 @@ grid:
 seeds: 10
 """
 
+# the turn rule sets the mesh's keep-out margin: its items cannot share a mesh
+TURN_SWEEP = """\
+name: paper-turns
+scenario: paper_three_uav
+run: plan
+grid:
+  max_turn_deg: [45, 90]
+  ants: [5, 10]
+seeds: 2
+"""
+
 MISSION_SWEEP = """\
 name: tiny-missions
 generator:
@@ -100,7 +111,8 @@ def files(tmp_path_factory):
     folder = tmp_path_factory.mktemp("sweeps")
     _write(folder, "tiny_scenario.yaml", TINY)
     return {name: _write(folder, f"{name}.yaml", text) for name, text in
-            (("tiny", TINY_SWEEP), ("kill", KILL_SWEEP), ("missions", MISSION_SWEEP))}
+            (("tiny", TINY_SWEEP), ("kill", KILL_SWEEP), ("missions", MISSION_SWEEP),
+             ("turns", TURN_SWEEP))}
 
 
 @pytest.fixture(scope="module")
@@ -154,11 +166,29 @@ def test_the_dask_rows_equal_a_plain_loop(reference, files):
     assert loop == _rows(reference)
 
 
+def test_items_of_other_turn_rules_get_their_own_mesh_and_bound(client, files, tmp_path):
+    """A grid over the turn rule gives each item the rows it gets alone: the mesh's
+    keep-out margin, and so the edge costs, depend on the turn rule."""
+    spec = sw.load_sweep(files["turns"])
+    assert spec.sharing() == 4  # 2 seeds x 2 ant counts per turn rule
+    rows = _run(client, files["turns"], tmp_path / "results.parquet")
+    assert len(rows) == 8
+    alone = []
+    for it in spec.items():
+        data = spec.scenario_data(spec.base_scenario(it.seed), it)
+        alone.append(sw.run_item(it, spec.run, data))
+    timing = set(sw.TIMING_COLUMNS)
+    assert ([{k: v for k, v in r.items() if k not in timing} for r in alone]
+            == _rows(tmp_path / "results.parquet"))
+    by_turn = {r["max_turn_deg"]: r["exact_cost"] for r in alone}
+    assert by_turn[45] != by_turn[90]  # the case is one where the margin matters
+
+
 def test_random_scenarios_without_a_grid_match_a_plain_loop(client, files, tmp_path):
     # one item per random scenario: each item builds its own mesh and exact bound
     text = MISSION_SWEEP.replace("run: mission", "run: plan").split("grid:")[0] + "seeds: 3\n"
     spec = sw.parse_sweep(yaml.safe_load(text), "no-grid")
-    assert spec.sharing() == (1, 1)
+    assert spec.sharing() == 1
     store = sw.results_store(tmp_path / "results.parquet", spec)
     rows = list(sw.run_items(client, spec, sw.pending_items(spec, store), store))
     loop = []

@@ -307,20 +307,18 @@ class Sweep:
                 out.append(Item(len(out), item_id, seed, params))
         return tuple(out)
 
-    def sharing(self) -> tuple[int, int]:
-        """How many items share one mesh, and one exact bound (at most; fewer with --limit).
+    def sharing(self) -> int:
+        """How many items share one mesh and its exact bound (at most; fewer with --limit).
 
-        A mesh serves the seeds of a base scenario and the grid points that leave its cost
-        alone; a bound also depends on the turn rule.
+        A mesh serves the seeds of a base scenario and the grid points that leave its edge
+        costs alone: not those of ``cost`` fields, nor of the turn rule, which sets how far
+        the keep-out margin reaches (see :meth:`Mesh.from_scenario`).
         """
         per_mesh = len(self.seeds) if self.scenario is not None else 1
-        turns = 1
         for a in self.axes:
-            if a.section != "cost":
+            if a.section != "cost" and (a.section, a.field) != ("planner", "max_turn_deg"):
                 per_mesh *= len(a.values)
-            if (a.section, a.field) == ("planner", "max_turn_deg"):
-                turns = len(a.values)
-        return per_mesh, per_mesh // turns
+        return per_mesh
 
     def fingerprint(self) -> str:
         """A hash of every item id in order: two sweeps with one fingerprint are the same."""
@@ -637,15 +635,17 @@ class ClusterError(RuntimeError):
 @dataclass
 class _World:
     """What the items of one scenario world share, as Dask futures: the scattered mesh
-    (plan items only) and the exact bound per turn rule."""
+    (plan items only) and the exact bound."""
 
     mesh: object
-    bounds: dict[int, object]
+    bound: object
     open_items: int = 0
 
 
 def _world_key(data: dict) -> str:
-    return _digest({k: data[k] for k in ("region", "cost", "threats", "uavs")})
+    """What the mesh and the exact bound depend on (see :func:`_reference`)."""
+    return _digest({**{k: data[k] for k in ("region", "cost", "threats", "uavs")},
+                    "max_turn_deg": data["planner"]["max_turn_deg"]})
 
 
 def run_items(client: Client, sweep: Sweep, items: list[Item],
@@ -655,15 +655,15 @@ def run_items(client: Client, sweep: Sweep, items: list[Item],
     The mesh of each scenario, edge costs included, is built here once, scattered to the
     workers and shared by its plan items (the mission simulator builds its own, as it
     changes it). The exact team cost, the bound of ``cost_ratio``, is one task per scenario
-    and turn rule, on the shared mesh. Where a scenario has one item only (random scenarios
-    without a grid), that item builds its mesh and bound itself: one task per item. The
-    client is the caller's: this uses it and cancels only its own tasks if the run stops
-    early.
+    (its turn rule included: the mesh's keep-out margin depends on it), on the shared mesh.
+    Where a scenario has one item only (random scenarios without a grid), that item builds
+    its mesh and bound itself: one task per item. The client is the caller's: this uses it
+    and cancels only its own tasks if the run stops early.
     """
     from distributed import as_completed
 
     store.create()
-    per_mesh, per_bound = sweep.sharing()
+    per_mesh = sweep.sharing()
     worlds: dict[str, _World] = {}
     pending: dict = {}  # future -> (item, world key, scenario name)
     # results come with the futures: no round trip per item to fetch them
@@ -683,7 +683,7 @@ def run_items(client: Client, sweep: Sweep, items: list[Item],
             if world is not None:
                 world.open_items -= 1
                 if world.open_items == 0:
-                    del worlds[key]  # releases its mesh and bounds on the cluster
+                    del worlds[key]  # releases its mesh and bound on the cluster
             store.write(row)
             yield row
 
@@ -702,20 +702,18 @@ def run_items(client: Client, sweep: Sweep, items: list[Item],
                 key = _world_key(data)
                 world = worlds.get(key)
                 if world is None:
-                    mesh = None
-                    if sweep.run == "plan" and per_mesh > 1:
-                        # a key of its own: a hashed one may still be being released by
-                        # an earlier run on the same client
-                        mesh = client.scatter(Mesh.from_scenario(_reference(data)),
-                                              broadcast=True, hash=False)
-                    world = worlds[key] = _World(mesh, {})
+                    mesh = bound = None
+                    if per_mesh > 1:
+                        if sweep.run == "plan":
+                            # a key of its own: a hashed one may still be being released
+                            # by an earlier run on the same client
+                            mesh = client.scatter(Mesh.from_scenario(_reference(data)),
+                                                  broadcast=True, hash=False)
+                        bound = client.submit(exact_cost, data, mesh, pure=False)
+                    world = worlds[key] = _World(mesh, bound)
                 args = [item, sweep.run, data, world.mesh]
-                if per_bound > 1:
-                    turn = data["planner"]["max_turn_deg"]
-                    if turn not in world.bounds:
-                        world.bounds[turn] = client.submit(exact_cost, data, world.mesh,
-                                                           pure=False)
-                    args.append(world.bounds[turn])
+                if world.bound is not None:
+                    args.append(world.bound)
                 fut = client.submit(run_item, *args, pure=False)
                 world.open_items += 1
                 pending[fut] = (item, key, data["name"])
