@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 import pytest
+from test_hardening import _without_timing
 
 from uavplan.mesh import Mesh, allowed_turn
 from uavplan.mission import simulate
@@ -32,6 +33,19 @@ def paper():
 @pytest.fixture(scope="module")
 def common_target():
     return simulate(_scenario("paper_two_uav_common_target"))
+
+
+def test_a_prepared_mesh_flies_the_same_mission_and_is_left_as_it_was(paper):
+    """``simulate(mesh=...)`` saves building the mesh; the pop-ups it learns go to a copy."""
+    sc = paper.scenario
+    mesh = Mesh.from_scenario(sc)
+    before = [a.copy() for a in (mesh.cost, mesh.threat_cost, mesh.penalty)]
+    again = simulate(sc, mesh=mesh)
+    assert paper.replans > 0  # the mission learned pop-ups, and changed its mesh
+    assert _without_timing(again.to_dict()) == _without_timing(paper.to_dict())
+    assert len(mesh.threats) == len(sc.threats)
+    for a, b in zip(before, (mesh.cost, mesh.threat_cost, mesh.penalty), strict=True):
+        assert np.array_equal(a, b)
 
 
 def _kinds(mission) -> list[str]:

@@ -71,6 +71,16 @@ grid:
 seeds: 2
 """
 
+# missions of one scenario share its mesh, each flying on a copy
+SCENARIO_MISSIONS = """\
+name: tiny-scenario-missions
+scenario: tiny_scenario.yaml
+run: mission
+grid:
+  ants: [3, 6]
+seeds: 2
+"""
+
 MISSION_SWEEP = """\
 name: tiny-missions
 generator:
@@ -112,7 +122,7 @@ def files(tmp_path_factory):
     _write(folder, "tiny_scenario.yaml", TINY)
     return {name: _write(folder, f"{name}.yaml", text) for name, text in
             (("tiny", TINY_SWEEP), ("kill", KILL_SWEEP), ("missions", MISSION_SWEEP),
-             ("turns", TURN_SWEEP))}
+             ("turns", TURN_SWEEP), ("scenario_missions", SCENARIO_MISSIONS))}
 
 
 @pytest.fixture(scope="module")
@@ -166,6 +176,15 @@ def test_the_dask_rows_equal_a_plain_loop(reference, files):
     assert loop == _rows(reference)
 
 
+def _alone(spec: sw.Sweep) -> list[dict]:
+    """Each item's row when it builds its own mesh and bound, timing columns dropped."""
+    rows = []
+    for it in spec.items():
+        row = sw.run_item(it, spec.run, spec.scenario_data(spec.base_scenario(it.seed), it))
+        rows.append({k: v for k, v in row.items() if k not in sw.TIMING_COLUMNS})
+    return rows
+
+
 def test_items_of_other_turn_rules_get_their_own_mesh_and_bound(client, files, tmp_path):
     """A grid over the turn rule gives each item the rows it gets alone: the mesh's
     keep-out margin, and so the edge costs, depend on the turn rule."""
@@ -173,15 +192,20 @@ def test_items_of_other_turn_rules_get_their_own_mesh_and_bound(client, files, t
     assert spec.sharing() == 4  # 2 seeds x 2 ant counts per turn rule
     rows = _run(client, files["turns"], tmp_path / "results.parquet")
     assert len(rows) == 8
-    alone = []
-    for it in spec.items():
-        data = spec.scenario_data(spec.base_scenario(it.seed), it)
-        alone.append(sw.run_item(it, spec.run, data))
-    timing = set(sw.TIMING_COLUMNS)
-    assert ([{k: v for k, v in r.items() if k not in timing} for r in alone]
-            == _rows(tmp_path / "results.parquet"))
+    alone = _alone(spec)
+    assert alone == _rows(tmp_path / "results.parquet")
     by_turn = {r["max_turn_deg"]: r["exact_cost"] for r in alone}
     assert by_turn[45] != by_turn[90]  # the case is one where the margin matters
+
+
+def test_missions_sharing_a_mesh_match_missions_alone(client, files, tmp_path):
+    """Every mission flies on a copy of the shared mesh: the pop-ups one learns do not
+    reach the others."""
+    spec = sw.load_sweep(files["scenario_missions"])
+    assert spec.sharing() == 4
+    rows = _run(client, files["scenario_missions"], tmp_path / "results.parquet")
+    assert all(r["status"] == "ok" for r in rows) and sum(r["replans"] for r in rows) > 0
+    assert _alone(spec) == _rows(tmp_path / "results.parquet")
 
 
 def test_random_scenarios_without_a_grid_match_a_plain_loop(client, files, tmp_path):

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 from collections.abc import Sequence
 
 import numpy as np
@@ -106,6 +107,15 @@ class Mesh:
             scenario.cost.keep_out_per_km,
             margin,
         )
+
+    def copy(self) -> Mesh:
+        """A mesh whose threats and edge costs can change (:meth:`set_threat`) without
+        changing this one's; the node geometry is shared."""
+        out = copy.copy(self)
+        out.threats = list(self.threats)
+        for name in ("_threat_sum", "_near", "threat_cost", "cost", "penalty"):
+            setattr(out, name, getattr(self, name).copy())
+        return out
 
     # -- geometry ---------------------------------------------------------------------------
     def xy(self, nodes) -> np.ndarray:

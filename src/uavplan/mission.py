@@ -240,6 +240,7 @@ def simulate(
     warm_start: bool = True,
     replan: bool = True,
     progress=None,
+    mesh: Mesh | None = None,
 ) -> Mission:
     """Fly the scenario's mission: pre-plan, then fly, sense and replan until all arrive.
 
@@ -255,13 +256,17 @@ def simulate(
         ``False`` flies the pre-plan whatever is detected (a baseline for comparisons).
     progress
         Called as ``progress(t_s, eta_s)`` after every step, for progress bars.
+    mesh
+        The scenario's prepared mesh (``Mesh.from_scenario(scenario)``: known threats,
+        edge costs), to save building it; the mission adds what it learns to a copy, so
+        ``mesh`` is left as it is. Built from the scenario when omitted.
     """
     t_start = time.perf_counter()
     seed = scenario.planner.seed if seed is None else seed
     algorithm = algorithm or scenario.planner.algorithm
     dt = scenario.simulation.dt_s
     sensor = scenario.simulation.sensor_range_km
-    mesh = Mesh.from_scenario(scenario)
+    mesh = Mesh.from_scenario(scenario) if mesh is None else mesh.copy()
     world = _World(scenario, mesh)
     by_id = {u.id: u for u in scenario.uavs}
     colonies = AntColonies.from_planner(scenario.planner, max_min=algorithm != "ant-system")

@@ -449,10 +449,10 @@ def _plan_outcome(plan: TeamPlan) -> dict:
     }
 
 
-def _mission_outcome(scenario: Scenario) -> dict:
+def _mission_outcome(scenario: Scenario, mesh: Mesh) -> dict:
     from .mission import simulate
 
-    mission = simulate(scenario)
+    mission = simulate(scenario, mesh=mesh)
     arrivals = [u["arrival_s"] for u in mission.uavs if u["arrival_s"] is not None]
     all_arrived = len(arrivals) == len(mission.uavs)
     return {
@@ -487,20 +487,21 @@ def run_item(item: Item, run: str, data: dict, mesh: Mesh | None = None,
     """Run one item (a team plan or a whole mission) and return its result row.
 
     Never raises: an exception becomes the row's ``error``. ``mesh`` is the scenario's mesh
-    with its edge costs (read only, shared by the items of one worker; built here when
-    omitted); ``bound`` is :func:`exact_cost` of ``data``, computed here when omitted.
+    with its edge costs (read only, shared by the items of one worker: a mission flies on
+    a copy; built here when omitted); ``bound`` is :func:`exact_cost` of ``data``, computed
+    here when omitted.
     """
     t0 = time.perf_counter()
     try:
         scenario = parse_scenario(data, f"item {item.index}")
-        if run == "plan" and mesh is None:
+        if mesh is None:
             mesh = Mesh.from_scenario(scenario)
         if bound is _HERE:
             bound = exact_cost(data, mesh)
         if run == "plan":
             outcome = _plan_outcome(plan_team(scenario, mesh))
         else:
-            outcome = _mission_outcome(scenario)
+            outcome = _mission_outcome(scenario, mesh)
         row = {**_row(item, run, scenario.name, bound), **outcome}
         if row["team_cost"] is not None and bound:
             row["cost_ratio"] = row["team_cost"] / bound
@@ -635,7 +636,7 @@ class ClusterError(RuntimeError):
 @dataclass
 class _World:
     """What the items of one scenario world share, as Dask futures: the scattered mesh
-    (plan items only) and the exact bound."""
+    and the exact bound."""
 
     mesh: object
     bound: object
@@ -653,9 +654,9 @@ def run_items(client: Client, sweep: Sweep, items: list[Item],
     """Run ``items`` on ``client``'s cluster; write and yield each row as it finishes.
 
     The mesh of each scenario, edge costs included, is built here once, scattered to the
-    workers and shared by its plan items (the mission simulator builds its own, as it
-    changes it). The exact team cost, the bound of ``cost_ratio``, is one task per scenario
-    (its turn rule included: the mesh's keep-out margin depends on it), on the shared mesh.
+    workers and shared by its items (a mission flies on a copy, as it changes it). The
+    exact team cost, the bound of ``cost_ratio``, is one task per scenario (its turn rule
+    included: the mesh's keep-out margin depends on it), on the shared mesh.
     Where a scenario has one item only (random scenarios without a grid), that item builds
     its mesh and bound itself: one task per item. The client is the caller's: this uses it
     and cancels only its own tasks if the run stops early.
@@ -704,11 +705,10 @@ def run_items(client: Client, sweep: Sweep, items: list[Item],
                 if world is None:
                     mesh = bound = None
                     if per_mesh > 1:
-                        if sweep.run == "plan":
-                            # a key of its own: a hashed one may still be being released
-                            # by an earlier run on the same client
-                            mesh = client.scatter(Mesh.from_scenario(_reference(data)),
-                                                  broadcast=True, hash=False)
+                        # a key of its own: a hashed one may still be being released by
+                        # an earlier run on the same client
+                        mesh = client.scatter(Mesh.from_scenario(_reference(data)),
+                                              broadcast=True, hash=False)
                         bound = client.submit(exact_cost, data, mesh, pure=False)
                     world = worlds[key] = _World(mesh, bound)
                 args = [item, sweep.run, data, world.mesh]
