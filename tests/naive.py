@@ -1,4 +1,5 @@
-"""Slow, obvious twins of the numba kernels in ``uavplan.aco._kernels``, and a brute force.
+"""Slow, obvious twins of the numba kernels in ``uavplan.aco._kernels`` and the smoother,
+and a brute force.
 
 Each twin follows the kernel's description, not its code: plain Python loops, sets for
 visited nodes, lists for candidates, value iteration instead of a heap. Where the kernel
@@ -499,3 +500,85 @@ def decider_search(reach, base_cost, hold_cost, table, t0, earliest: bool, seeds
 
     dfs(0, 0, [(t0, math.inf)], 0.0)
     return best[2], best[1], best[0][0]
+
+
+# -- the smoother (SPEC §5): the same arithmetic in whole-array numpy, bit for bit -----------
+
+LINE, ARC = 0, 1
+
+
+def _cumulative(pieces: np.ndarray) -> np.ndarray:
+    """Arc length at the start of each piece, then the total."""
+    line = np.hypot(pieces[:, 3] - pieces[:, 1], pieces[:, 4] - pieces[:, 2])
+    arc = pieces[:, 5] * np.abs(pieces[:, 6])
+    return np.concatenate([[0.0], np.cumsum(np.where(pieces[:, 0] == ARC, arc, line))])
+
+
+def merge_collinear(points) -> np.ndarray:
+    """Drop repeated points and the interior points of straight runs (SPEC §5)."""
+    pts = np.asarray(points, dtype=float).reshape(-1, 2)
+    keep = np.concatenate([[True], np.any(np.abs(np.diff(pts, axis=0)) > 1e-12, axis=1)])
+    pts = pts[keep]
+    if len(pts) <= 2:
+        return pts
+    v = np.diff(pts, axis=0)
+    cross = v[:-1, 0] * v[1:, 1] - v[:-1, 1] * v[1:, 0]
+    dot = np.sum(v[:-1] * v[1:], axis=1)
+    scale = np.hypot(*v[:-1].T) * np.hypot(*v[1:].T)
+    straight = (np.abs(cross) <= 1e-9 * scale) & (dot > 0)
+    return pts[np.concatenate([[True], ~straight, [True]])]
+
+
+def smooth_pieces(points, min_radius_km: float, hold_loops: int = 0,
+                  hold_radius_km: float = 0.0, hold_clockwise: bool = False):
+    """``(pieces, cum_km)`` of ``uavplan.smoothing.smooth_path``, in numpy arrays: every
+    corner filleted with an arc tangent to both segments, of radius ``min_radius_km``
+    where the segments have room, shrunk in proportion where they do not; holding loops
+    first, tangent to the first segment."""
+    pts = merge_collinear(points)
+    if len(pts) < 2:
+        p = pts[0] if len(pts) else np.zeros(2)
+        pieces = np.array([[LINE, p[0], p[1], p[0], p[1], 0.0, 0.0]])
+        return pieces, _cumulative(pieces)
+    seg = np.diff(pts, axis=0)
+    seg_len = np.hypot(*seg.T)
+    u = seg / seg_len[:, None]
+    # signed turn at each interior vertex
+    cross = u[:-1, 0] * u[1:, 1] - u[:-1, 1] * u[1:, 0]
+    dot = np.sum(u[:-1] * u[1:], axis=1)
+    theta = np.arctan2(cross, dot)
+    half_tan = np.tan(np.minimum(np.abs(theta), np.pi - 1e-6) / 2.0)
+    want = min_radius_km * half_tan  # tangent length each corner needs
+    # demand on each segment from the corners at its ends
+    demand = np.zeros(len(seg))
+    demand[:-1] += want
+    demand[1:] += want
+    scale = np.minimum(1.0, seg_len / np.maximum(demand, 1e-300))
+    tangent = want * np.minimum(scale[:-1], scale[1:])
+    radius = tangent / half_tan
+
+    # per corner: a line up to its first tangent point, then its arc; a last line to the end
+    n = len(theta)
+    pieces = np.zeros((2 * n + 1, 7))
+    v = pts[1:-1]
+    a = v - u[:-1] * tangent[:, None]
+    b = v + u[1:] * tangent[:, None]
+    side = np.where(theta > 0, 1.0, -1.0)
+    c = a + (side * radius)[:, None] * np.stack([-u[:-1, 1], u[:-1, 0]], axis=1)
+    line_from = np.concatenate([pts[:1], b])  # the start, then each arc's end
+    pieces[0::2, 0] = LINE
+    pieces[0::2, 1:3] = line_from
+    pieces[0:-1:2, 3:5] = a
+    pieces[-1, 3:5] = pts[-1]
+    pieces[1::2, 0] = ARC
+    pieces[1::2, 1:3] = a
+    pieces[1::2, 3:5] = c
+    pieces[1::2, 5] = radius
+    pieces[1::2, 6] = theta
+    if hold_loops > 0:
+        x0, y0 = pts[0]
+        left = -1.0 if hold_clockwise else 1.0  # the loop's centre: left of the first leg
+        cx, cy = x0 - left * u[0, 1] * hold_radius_km, y0 + left * u[0, 0] * hold_radius_km
+        loop = [ARC, x0, y0, cx, cy, hold_radius_km, left * 2.0 * np.pi * hold_loops]
+        pieces = np.concatenate([[loop], pieces])
+    return pieces, _cumulative(pieces)

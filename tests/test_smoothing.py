@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 
+import naive
 import numpy as np
 import pytest
 
@@ -153,3 +154,27 @@ def test_one_arc_length_gives_the_same_point_as_an_array_of_them(hold):
     assert np.array_equal(one_by_one, together)
     assert np.array_equal(traj.at(-1.0), traj.at(0.0))
     assert np.array_equal(traj.at(traj.length_km + 2.0), traj.at(traj.length_km))
+
+
+def _polylines(n_cases: int):
+    """Random polylines: points anywhere, and mesh-like steps with straight runs, repeated
+    points and reversals (a path that turns back on itself)."""
+    rng = np.random.default_rng(7)
+    for k in range(n_cases):
+        n = int(rng.integers(1, 12))
+        if k % 3 == 0:
+            yield rng.uniform(0, 10, size=(n, 2)), float(rng.uniform(0.01, 2.0))
+        else:
+            steps = rng.integers(-1, 2, size=(n, 2)) * 0.5
+            yield (np.cumsum(np.vstack([[3.0, 3.0], steps]), axis=0),
+                   float(rng.uniform(0.01, 2.0)))
+
+
+@pytest.mark.parametrize("hold", [(0, 0.0, False), (2, 0.7, False), (1, 0.4, True)])
+def test_smoother_matches_twin(hold):
+    """The compiled smoother gives the twin's pieces and arc lengths, bit for bit."""
+    for pts, radius in _polylines(600):
+        assert np.array_equal(merge_collinear(pts), naive.merge_collinear(pts))
+        traj = smooth_path(pts, radius, *hold)
+        pieces, cum = naive.smooth_pieces(pts, radius, *hold)
+        assert np.array_equal(traj.pieces, pieces) and np.array_equal(traj.cum_km, cum)

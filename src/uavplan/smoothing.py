@@ -11,6 +11,7 @@ import bisect
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 __all__ = ["Trajectory", "smooth_path", "merge_collinear"]
 
@@ -102,19 +103,113 @@ def _from_pieces(pieces: np.ndarray) -> Trajectory:
     return Trajectory(pieces, cum)
 
 
+@njit(cache=True)
+def _merged(points):
+    """:func:`merge_collinear` of a float ``(n, 2)`` array."""
+    n = points.shape[0]
+    pts = np.empty((n, 2))
+    m = 0
+    for i in range(n):
+        if (i == 0 or abs(points[i, 0] - points[i - 1, 0]) > 1e-12
+                or abs(points[i, 1] - points[i - 1, 1]) > 1e-12):
+            pts[m] = points[i]
+            m += 1
+    if m <= 2:
+        return pts[:m]
+    out = np.empty((m, 2))
+    out[0] = pts[0]
+    k = 1
+    for i in range(1, m - 1):
+        v0x, v0y = pts[i, 0] - pts[i - 1, 0], pts[i, 1] - pts[i - 1, 1]
+        v1x, v1y = pts[i + 1, 0] - pts[i, 0], pts[i + 1, 1] - pts[i, 1]
+        cross = v0x * v1y - v0y * v1x
+        dot = v0x * v1x + v0y * v1y
+        if not (abs(cross) <= 1e-9 * (np.hypot(v0x, v0y) * np.hypot(v1x, v1y)) and dot > 0):
+            out[k] = pts[i]
+            k += 1
+    out[k] = pts[m - 1]
+    return out[: k + 1]
+
+
 def merge_collinear(points) -> np.ndarray:
     """Drop repeated points and the interior points of straight runs."""
-    pts = np.asarray(points, dtype=float).reshape(-1, 2)
-    keep = np.concatenate([[True], np.any(np.abs(np.diff(pts, axis=0)) > 1e-12, axis=1)])
-    pts = pts[keep]
-    if len(pts) <= 2:
-        return pts
-    v = np.diff(pts, axis=0)
-    cross = v[:-1, 0] * v[1:, 1] - v[:-1, 1] * v[1:, 0]
-    dot = np.sum(v[:-1] * v[1:], axis=1)
-    scale = np.hypot(*v[:-1].T) * np.hypot(*v[1:].T)
-    straight = (np.abs(cross) <= 1e-9 * scale) & (dot > 0)
-    return pts[np.concatenate([[True], ~straight, [True]])]
+    return _merged(np.ascontiguousarray(np.asarray(points, dtype=float).reshape(-1, 2)))
+
+
+@njit(cache=True)
+def _legs(pts):
+    """Unit vector and length of each leg of ``pts``, and the cross and dot products of
+    the unit vectors at each interior vertex."""
+    n = pts.shape[0] - 1
+    u = np.empty((n, 2))
+    length = np.empty(n)
+    for i in range(n):
+        dx, dy = pts[i + 1, 0] - pts[i, 0], pts[i + 1, 1] - pts[i, 1]
+        length[i] = np.hypot(dx, dy)
+        u[i, 0] = dx / length[i]
+        u[i, 1] = dy / length[i]
+    cross = np.empty(n - 1)
+    dot = np.empty(n - 1)
+    for i in range(n - 1):
+        cross[i] = u[i, 0] * u[i + 1, 1] - u[i, 1] * u[i + 1, 0]
+        dot[i] = u[i, 0] * u[i + 1, 0] + u[i, 1] * u[i + 1, 1]
+    return u, length, cross, dot
+
+
+@njit(cache=True, inline="always")
+def _put(pieces, k, kind, x0, y0, a, b, c, d):
+    pieces[k, 0] = kind
+    pieces[k, 1] = x0
+    pieces[k, 2] = y0
+    pieces[k, 3] = a
+    pieces[k, 4] = b
+    pieces[k, 5] = c
+    pieces[k, 6] = d
+
+
+@njit(cache=True)
+def _fillets(pts, u, length, theta, half_tan, min_radius, hold_loops, hold_radius, clockwise):
+    """The pieces of :func:`smooth_path` and their cumulative arc lengths."""
+    n = theta.shape[0]
+    want = min_radius * half_tan  # tangent length each corner needs
+    # demand on each leg from the corners at its ends
+    demand = np.zeros(n + 1)
+    for i in range(n):
+        demand[i] += want[i]
+        demand[i + 1] += want[i]
+    scale = np.empty(n + 1)
+    for i in range(n + 1):
+        scale[i] = min(1.0, length[i] / max(demand[i], 1e-300))
+    first = 1 if hold_loops > 0 else 0
+    pieces = np.zeros((first + 2 * n + 1, 7))
+    if hold_loops > 0:
+        # full circles tangent to the first leg, their centre on its left (counter-clockwise)
+        # or right (clockwise)
+        x0, y0 = pts[0, 0], pts[0, 1]
+        left = -1.0 if clockwise else 1.0
+        _put(pieces, 0, _ARC, x0, y0, x0 - left * u[0, 1] * hold_radius,
+             y0 + left * u[0, 0] * hold_radius, hold_radius, left * 2.0 * np.pi * hold_loops)
+    # per corner: a line up to its first tangent point, then its arc; a last line to the end
+    bx, by = pts[0, 0], pts[0, 1]
+    for i in range(n):
+        tangent = want[i] * min(scale[i], scale[i + 1])
+        radius = tangent / half_tan[i]
+        vx, vy = pts[i + 1, 0], pts[i + 1, 1]
+        ax, ay = vx - u[i, 0] * tangent, vy - u[i, 1] * tangent
+        side = 1.0 if theta[i] > 0 else -1.0
+        k = first + 2 * i
+        _put(pieces, k, _LINE, bx, by, ax, ay, 0.0, 0.0)
+        _put(pieces, k + 1, _ARC, ax, ay, ax + (side * radius) * -u[i, 1],
+             ay + (side * radius) * u[i, 0], radius, theta[i])
+        bx, by = vx + u[i + 1, 0] * tangent, vy + u[i + 1, 1] * tangent
+    _put(pieces, pieces.shape[0] - 1, _LINE, bx, by, pts[-1, 0], pts[-1, 1], 0.0, 0.0)
+    cum = np.empty(pieces.shape[0] + 1)
+    cum[0] = 0.0
+    for k in range(pieces.shape[0]):
+        p = pieces[k]
+        step = p[5] * abs(p[6]) if p[0] == _ARC else np.hypot(p[3] - p[1], p[4] - p[2])
+        cum[k + 1] = cum[k] + step
+    return pieces, cum
 
 
 def smooth_path(
@@ -138,45 +233,11 @@ def smooth_path(
     if len(pts) < 2:
         p = pts[0] if len(pts) else np.zeros(2)
         return _from_pieces([[_LINE, p[0], p[1], p[0], p[1], 0.0, 0.0]])
-    seg = np.diff(pts, axis=0)
-    seg_len = np.hypot(*seg.T)
-    u = seg / seg_len[:, None]
-    # signed turn at each interior vertex
-    cross = u[:-1, 0] * u[1:, 1] - u[:-1, 1] * u[1:, 0]
-    dot = np.sum(u[:-1] * u[1:], axis=1)
+    u, length, cross, dot = _legs(pts)
+    # the turn at each interior vertex, with numpy's arctan2 and tan: compiled ones may
+    # differ from them in the last bit
     theta = np.arctan2(cross, dot)
     half_tan = np.tan(np.minimum(np.abs(theta), np.pi - 1e-6) / 2.0)
-    want = min_radius_km * half_tan  # tangent length each corner needs
-    # demand on each segment from the corners at its ends
-    demand = np.zeros(len(seg))
-    demand[:-1] += want
-    demand[1:] += want
-    scale = np.minimum(1.0, seg_len / np.maximum(demand, 1e-300))
-    tangent = want * np.minimum(scale[:-1], scale[1:])
-    radius = tangent / half_tan
-
-    # per corner: a line up to its first tangent point, then its arc; a last line to the end
-    n = len(theta)
-    pieces = np.zeros((2 * n + 1, 7))
-    v = pts[1:-1]
-    a = v - u[:-1] * tangent[:, None]
-    b = v + u[1:] * tangent[:, None]
-    side = np.where(theta > 0, 1.0, -1.0)
-    c = a + (side * radius)[:, None] * np.stack([-u[:-1, 1], u[:-1, 0]], axis=1)
-    line_from = np.concatenate([pts[:1], b])  # the start, then each arc's end
-    pieces[0::2, 0] = _LINE
-    pieces[0::2, 1:3] = line_from
-    pieces[0:-1:2, 3:5] = a
-    pieces[-1, 3:5] = pts[-1]
-    pieces[1::2, 0] = _ARC
-    pieces[1::2, 1:3] = a
-    pieces[1::2, 3:5] = c
-    pieces[1::2, 5] = radius
-    pieces[1::2, 6] = theta
-    if hold_loops > 0:
-        x0, y0 = pts[0]
-        left = -1.0 if hold_clockwise else 1.0  # the loop's centre: left of the first leg
-        cx, cy = x0 - left * u[0, 1] * hold_radius_km, y0 + left * u[0, 0] * hold_radius_km
-        loop = [_ARC, x0, y0, cx, cy, hold_radius_km, left * 2.0 * np.pi * hold_loops]
-        pieces = np.concatenate([[loop], pieces])
-    return _from_pieces(pieces)
+    pieces, cum = _fillets(pts, u, length, theta, half_tan, float(min_radius_km),
+                           int(hold_loops), float(hold_radius_km), bool(hold_clockwise))
+    return Trajectory(pieces, cum)
