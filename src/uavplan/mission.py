@@ -222,8 +222,8 @@ def _departure(uav: _Uav, t: float, mesh: Mesh) -> tuple[Departure, float]:
     ahead = [i for i in range(len(leg.nodes)) if along[first + i] > pos + 0.5 * mesh.spacing_km]
     if not ahead:
         ahead = [len(leg.nodes) - 1]
-    safe = [i for i in ahead if not mesh.in_threat(*node_pts[i])]
-    i = safe[0] if safe else ahead[0]
+    inside = mesh.in_threat(node_pts[ahead, 0], node_pts[ahead, 1])
+    i = ahead[int(np.argmin(inside))] if not inside.all() else ahead[0]
     node = int(leg.nodes[i])
     heading = mesh.direction(int(leg.nodes[i - 1]), node) if i > 0 else leg.heading0
     prefix = [tuple(p_sw)] + [tuple(q) for q in wp[j + 1 : first + i]]
