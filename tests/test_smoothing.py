@@ -140,7 +140,6 @@ def test_holding_loops_turn_left_or_right(clockwise, side):
     assert held.length_km == pytest.approx(5 + 2 * math.pi * 0.7)
 
 
-
 @pytest.mark.parametrize("hold", [(0, 0.0, False), (1, 0.5, True)])
 def test_one_arc_length_gives_the_same_point_as_an_array_of_them(hold):
     """The scalar path of ``at`` (the mission's) and the array path agree exactly,

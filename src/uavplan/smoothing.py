@@ -91,16 +91,21 @@ class Trajectory:
         return _from_pieces(pieces)
 
 
-def _piece_length(p: np.ndarray) -> np.ndarray:
-    line = np.hypot(p[:, 3] - p[:, 1], p[:, 4] - p[:, 2])
-    arc = p[:, 5] * np.abs(p[:, 6])
-    return np.where(p[:, 0] == _ARC, arc, line)
+@njit(cache=True)
+def _cumulative(pieces):
+    """The arc length at the start of each piece, then the total."""
+    cum = np.empty(pieces.shape[0] + 1)
+    cum[0] = 0.0
+    for k in range(pieces.shape[0]):
+        p = pieces[k]
+        step = p[5] * abs(p[6]) if p[0] == _ARC else np.hypot(p[3] - p[1], p[4] - p[2])
+        cum[k + 1] = cum[k] + step
+    return cum
 
 
-def _from_pieces(pieces: np.ndarray) -> Trajectory:
-    pieces = np.asarray(pieces, dtype=float).reshape(-1, 7)
-    cum = np.concatenate([[0.0], np.cumsum(_piece_length(pieces))])
-    return Trajectory(pieces, cum)
+def _from_pieces(pieces) -> Trajectory:
+    pieces = np.ascontiguousarray(np.asarray(pieces, dtype=float).reshape(-1, 7))
+    return Trajectory(pieces, _cumulative(pieces))
 
 
 @njit(cache=True)
@@ -169,7 +174,7 @@ def _put(pieces, k, kind, x0, y0, a, b, c, d):
 
 @njit(cache=True)
 def _fillets(pts, u, length, theta, half_tan, min_radius, hold_loops, hold_radius, clockwise):
-    """The pieces of :func:`smooth_path` and their cumulative arc lengths."""
+    """The pieces of :func:`smooth_path`."""
     n = theta.shape[0]
     want = min_radius * half_tan  # tangent length each corner needs
     # demand on each leg from the corners at its ends
@@ -203,13 +208,7 @@ def _fillets(pts, u, length, theta, half_tan, min_radius, hold_loops, hold_radiu
              ay + (side * radius) * u[i, 0], radius, theta[i])
         bx, by = vx + u[i + 1, 0] * tangent, vy + u[i + 1, 1] * tangent
     _put(pieces, pieces.shape[0] - 1, _LINE, bx, by, pts[-1, 0], pts[-1, 1], 0.0, 0.0)
-    cum = np.empty(pieces.shape[0] + 1)
-    cum[0] = 0.0
-    for k in range(pieces.shape[0]):
-        p = pieces[k]
-        step = p[5] * abs(p[6]) if p[0] == _ARC else np.hypot(p[3] - p[1], p[4] - p[2])
-        cum[k + 1] = cum[k] + step
-    return pieces, cum
+    return pieces
 
 
 def smooth_path(
@@ -238,6 +237,5 @@ def smooth_path(
     # differ from them in the last bit
     theta = np.arctan2(cross, dot)
     half_tan = np.tan(np.minimum(np.abs(theta), np.pi - 1e-6) / 2.0)
-    pieces, cum = _fillets(pts, u, length, theta, half_tan, float(min_radius_km),
-                           int(hold_loops), float(hold_radius_km), bool(hold_clockwise))
-    return Trajectory(pieces, cum)
+    return _from_pieces(_fillets(pts, u, length, theta, half_tan, float(min_radius_km),
+                                 int(hold_loops), float(hold_radius_km), bool(hold_clockwise)))
