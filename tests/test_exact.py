@@ -2,14 +2,16 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import naive
+import numba
 import numpy as np
 import pytest
 
 from uavplan.aco import _kernels as K
-from uavplan.exact import optimal_path, prioritized
+from uavplan.exact import optimal_path, optimal_paths, prioritized, prioritized_orders
 from uavplan.mesh import Mesh
 from uavplan.threats import ThreatDisc
 
@@ -121,3 +123,31 @@ def test_prioritized_follows_the_order_given():
         alone = optimal_path(mesh, starts[second], -1, targets[second], 1)
         assert naive.path_cost(mesh.cost, paths[second], mesh.nx) > \
             naive.path_cost(mesh.cost, alone, mesh.nx)
+
+
+@pytest.mark.parametrize("threads", [1, 2])
+def test_parallel_searches_equal_the_serial_ones(threads):
+    """The exact planner's searches and the prioritized plans in several orders, run on
+    numba's threads, give what one search after another gives, in the order asked."""
+    mesh = Mesh(12, 12, 1.0, [ThreatDisc(5.0, 7.0, 1.5, 1.0)], 0.75)
+    starts = [mesh.node_at(0, 0), mesh.node_at(0, 12), mesh.node_at(0, 6)]
+    targets = [mesh.node_at(12, 12), mesh.node_at(12, 0), mesh.node_at(12, 6)]
+    heads = [-1, 1, -1]
+    before = numba.get_num_threads()
+    numba.set_num_threads(threads)
+    try:
+        alone = optimal_paths(mesh, starts, heads, targets, 1)
+        orders = [list(o) for o in itertools.permutations(range(3))]
+        orders.append(orders[0])  # asked twice
+        plans = prioritized_orders(mesh, starts, heads, targets, 1, orders)
+        skipped = prioritized_orders(mesh, starts, heads, targets, 1, orders, lambda: True)
+    finally:
+        numba.set_num_threads(before)
+    assert [p.tolist() for p in alone] == [
+        optimal_path(mesh, s, h, t, 1).tolist()
+        for s, h, t in zip(starts, heads, targets, strict=True)]
+    want = [[p.tolist() for p in prioritized(mesh, starts, heads, targets, 1, o)]
+            for o in orders]
+    assert [[p.tolist() for p in paths] for paths in plans] == want
+    assert len({str(w) for w in want}) > 1  # the orders do give different plans
+    assert skipped == [None] * len(orders)

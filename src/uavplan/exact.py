@@ -9,12 +9,17 @@ revisits, within :data:`BNB_BUDGET` expansions.
 
 from __future__ import annotations
 
+from collections.abc import Callable, Sequence
+from concurrent.futures import ThreadPoolExecutor
+
+import numba
 import numpy as np
 from numba import njit
 
 from .aco import _kernels as K
 
-__all__ = ["optimal_path", "prioritized", "priority_order", "BNB_BUDGET"]
+__all__ = ["optimal_path", "optimal_paths", "prioritized", "prioritized_orders",
+           "priority_order", "BNB_BUDGET"]
 
 #: Node expansions the simple-path branch and bound may spend when the best walk revisits
 #: a node; past it the best simple path found so far is returned, its optimality unproven.
@@ -43,7 +48,7 @@ def optimal_path(mesh, start, heading, target, turn, blocked=None) -> np.ndarray
                        blocked, BNB_BUDGET)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _simple_bnb(neighbor, cost, ctg, start, head, target, turn, blocked, budget):
     """Depth-first branch and bound over simple paths, moves tried cheapest-first."""
     n = neighbor.shape[0]
@@ -114,6 +119,22 @@ def _simple_bnb(neighbor, cost, ctg, start, head, target, turn, blocked, budget)
     return best_path
 
 
+def _on_threads(search: Callable, jobs: Sequence) -> list:
+    """``[search(job) for job in jobs]``, on as many threads as numba uses (the searches'
+    kernels release the GIL); the results do not depend on the thread count."""
+    n = min(len(jobs), numba.get_num_threads())
+    if n <= 1:
+        return [search(job) for job in jobs]
+    with ThreadPoolExecutor(n) as pool:
+        return list(pool.map(search, jobs))
+
+
+def optimal_paths(mesh, starts, heads, targets, turn) -> list[np.ndarray]:
+    """:func:`optimal_path` of each UAV alone (the ``exact`` planner), in parallel."""
+    return _on_threads(lambda job: optimal_path(mesh, *job, turn),
+                       list(zip(starts, heads, targets, strict=True)))
+
+
 def priority_order(mesh, starts, targets) -> list[int]:
     """Longest straight-line trip first (it has the fewest good alternatives); ties by index."""
     dist = np.hypot(*(mesh.xy(np.asarray(targets)) - mesh.xy(np.asarray(starts))).T)
@@ -148,3 +169,19 @@ def prioritized(mesh, starts, heads, targets, turn: int, order=None) -> list[np.
         paths[i] = path
         blocked[path] = True
     return paths
+
+
+def prioritized_orders(mesh, starts, heads, targets, turn, orders,
+                       late: Callable[[], bool] | None = None) -> list[list[np.ndarray] | None]:
+    """:func:`prioritized` in each of ``orders``, in parallel (an order given twice is
+    planned once). An order not yet started when ``late()`` turns true is skipped
+    (``None``)."""
+    distinct = list(dict.fromkeys(tuple(int(i) for i in by) for by in orders))
+
+    def plan(by):
+        if late is not None and late():
+            return None
+        return prioritized(mesh, starts, heads, targets, turn, list(by))
+
+    found = dict(zip(distinct, _on_threads(plan, distinct), strict=True))
+    return [found[tuple(int(i) for i in by)] for by in orders]

@@ -99,8 +99,7 @@ def _node_paths(scenario, mesh, uavs, deps, targets, algorithm, seed, colonies, 
     heads = np.array([d.heading for d in deps], dtype=np.int64)
     if algorithm in ("exact", "prioritized"):
         if algorithm == "exact":
-            paths = [exact.optimal_path(mesh, s, h, t, turn)
-                     for s, h, t in zip(starts, heads, targets, strict=True)]
+            paths = exact.optimal_paths(mesh, starts, heads, targets, turn)
         else:
             paths = exact.prioritized(mesh, starts, heads, targets, turn)
         conv = {u.id: [_mesh_cost(mesh, q)] if len(q) else []
@@ -312,22 +311,24 @@ def plan_team(
         heads = [d.heading for d in departures]
         starts = [d.node for d in departures]
 
-        def offer_prioritized(by):
-            paths = exact.prioritized(mesh, starts, heads, targets, turn, by)
+        def offer_prioritized(paths):
             seeds.append([_offer(mesh, cands[i], q, departures[i], uavs[i])[0]
                           if len(q) else None for i, q in enumerate(paths)])
 
-        offer_prioritized(order)
+        offer_prioritized(exact.prioritized(mesh, starts, heads, targets, turn, order))
         decision = decide_now()
         if decision.conflicts and len(uavs) <= EXTRA_ORDERS_UAVS:
             shared = np.zeros(len(uavs))
             for i, j, k in decision.conflicts:
                 shared[[i, j]] += k
+            orders = []
             for f in np.argsort(-shared, kind="stable")[:min(EXTRA_ORDERS, (shared > 0).sum())]:
                 rest = [k for k in order if k != f]
-                for by in ([int(f), *rest], [*rest, int(f)]):
-                    if not late():
-                        offer_prioritized(by)
+                orders += [[int(f), *rest], [*rest, int(f)]]
+            for paths in exact.prioritized_orders(mesh, starts, heads, targets, turn, orders,
+                                                  late):
+                if paths is not None:
+                    offer_prioritized(paths)
             decision = decide_now()
 
     plans = []

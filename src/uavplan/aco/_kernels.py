@@ -581,7 +581,7 @@ def _reverse_search(neighbor, cost, nx, spacing, fuel_weight, start, head, targe
     return ctg, via, -1
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def cost_to_go(neighbor, cost, target, turn, blocked):
     """Reverse Dijkstra over (node, incoming heading) states.
 
@@ -663,7 +663,7 @@ def node_cost_to_go_many(neighbor, cost, targets, blocked):
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def can_reach(neighbor, cost, start, target, blocked):
     """Whether ``target`` can be reached from ``start`` at all, turns ignored, without
     entering a ``blocked`` node (the target excepted): a cheap test before a search that
@@ -690,7 +690,7 @@ def can_reach(neighbor, cost, start, target, blocked):
     return False
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def astar_path(neighbor, cost, nx, spacing, fuel_weight, start, head, target, turn, blocked):
     """The cheapest turn-constrained path ``start -> target``: :func:`_reverse_search`
     with ``start``. Returns the nodes (empty when the target cannot be reached);
