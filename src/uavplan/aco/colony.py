@@ -38,7 +38,7 @@ class ColonyResult:
 #: one thread: waking the thread pool would cost more than it saves. The colonies always
 #: use every thread: their ants are spread evenly over the threads (SplitMix64 draws
 #: keyed by colony and ant, so the result does not depend on the thread count).
-PARALLEL_WORK = 100_000
+PARALLEL_WORK = 2_000
 
 
 @contextmanager
