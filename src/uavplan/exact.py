@@ -176,7 +176,8 @@ def prioritized_orders(mesh, starts, heads, targets, turn, orders,
     """:func:`prioritized` in each of ``orders``, in parallel (an order given twice is
     planned once). An order not yet started when ``late()`` turns true is skipped
     (``None``)."""
-    distinct = list(dict.fromkeys(tuple(int(i) for i in by) for by in orders))
+    keys = [tuple(map(int, by)) for by in orders]
+    distinct = list(dict.fromkeys(keys))
 
     def plan(by):
         if late is not None and late():
@@ -184,4 +185,4 @@ def prioritized_orders(mesh, starts, heads, targets, turn, orders,
         return prioritized(mesh, starts, heads, targets, turn, list(by))
 
     found = dict(zip(distinct, _on_threads(plan, distinct), strict=True))
-    return [found[tuple(int(i) for i in by)] for by in orders]
+    return [found[k] for k in keys]
