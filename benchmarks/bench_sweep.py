@@ -37,9 +37,9 @@ def bench_sweep(items: int) -> sw.Sweep:
     return sw.parse_sweep({
         "name": "bench-missions",
         "generator": {
-            "region": {"width_km": 40, "height_km": 40}, "uavs": 3, "threats": [3, 5],
+            "region": {"width_km": 60, "height_km": 60}, "uavs": 6, "threats": [3, 5],
             "radius_km": [3, 6], "popups": [1, 2], "popup_time_s": [10, 60],
-            "planner": {"ants": 20, "iterations": 15},
+            "planner": {"ants": 20, "iterations": 20},
         },
         "run": "mission",
         "seeds": items,
