@@ -7,8 +7,9 @@ The items are whole missions on random scenarios (about 50 ms each). The plain l
 what the sweep does per item (random scenario, mesh, exact bound, mission) in this process;
 the Dask path is ``uavplan.sweep.run_items`` writing one parquet part per item. Every
 process, workers included, uses one numba thread, so one worker and the loop use the same
-compute, and the workers run without Dask's sampling profiler (as ``uavplan sweep``'s
-local cluster). Times are the best of ``--repeat`` interleaved runs, after a warm-up.
+compute, and the workers run as ``uavplan sweep``'s local cluster's do
+(``uavplan.sweep.LOCAL_CLUSTER_CONFIG``). Times are the best of ``--repeat`` interleaved
+runs, after a warm-up.
 """
 
 from __future__ import annotations
@@ -94,9 +95,9 @@ def main() -> None:
     plain_loop(spec, warm)
     times: dict[str, list[float]] = {"loop": [], "dask1": [], "dask2": []}
     same = True
-    # as uavplan sweep starts its local cluster: no sampling profiler in the workers
+    # as uavplan sweep starts its local cluster (see sweep.LOCAL_CLUSTER_CONFIG)
     with tempfile.TemporaryDirectory() as tmp, contextlib.ExitStack() as stack:
-        with dask.config.set({"distributed.worker.profile.enabled": False}):
+        with dask.config.set(sw.LOCAL_CLUSTER_CONFIG):
             clients = {w: stack.enter_context(Client(stack.enter_context(LocalCluster(
                 n_workers=w, threads_per_worker=1, processes=True,
                 dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR)),

@@ -403,3 +403,19 @@ def test_bad_options_and_a_folder_of_another_sweep_are_refused(reference, files,
     assert sorted(p.name for p in reference.iterdir()) == before
     result = runner.invoke(app, ["sweep", str(files["tiny"]), "--out", str(reference)])
     assert result.exit_code == 0 and "nothing to run" in result.output
+
+
+def test_the_local_cluster_keeps_glibc_malloc_thresholds():
+    """``uavplan sweep``'s own workers run without the malloc trim threshold Dask sets in
+    its workers (it makes missions about 20% slower) and without the sampling profiler."""
+    code = ("import os, dask\n"
+            "from uavplan.cli import _sweep_client\n"
+            "client, cluster = _sweep_client(None, 1)\n"
+            "print(list(client.run(lambda: (os.environ.get('MALLOC_TRIM_THRESHOLD_'),\n"
+            "    dask.config.get('distributed.worker.profile.enabled'))).values()))\n"
+            "client.close()\n"
+            "cluster.close()\n")
+    env = {k: v for k, v in os.environ.items() if k != "MALLOC_TRIM_THRESHOLD_"}
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
+                         text=True, timeout=120)
+    assert out.stdout.strip().splitlines()[-1] == "[(None, False)]", out.stderr[-2000:]

@@ -463,14 +463,15 @@ def _sweep_client(scheduler: str | None, workers: int):
     import dask
     from distributed import Client, LocalCluster
 
+    from . import sweep as sw
+
     if scheduler is not None:
         try:
             return Client(scheduler, timeout="10s"), None
         except (OSError, TimeoutError, ValueError) as e:
             raise UsageError(f"--scheduler: cannot connect to {scheduler}: {e}") from None
-    # the processes are the parallelism: one numba thread each, and no sampling profiler
-    # (it costs a few per cent of every item)
-    with dask.config.set({"distributed.worker.profile.enabled": False}):
+    # the processes are the parallelism: one numba thread each
+    with dask.config.set(sw.LOCAL_CLUSTER_CONFIG):
         cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
                                dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR,
                                env={"NUMBA_NUM_THREADS": "1"})

@@ -39,8 +39,10 @@ UAVs arrived within :data:`SIMULTANEOUS_S` of one another.
 
 Only the process that runs the sweep writes files, so the workers need no shared folder;
 they need uavplan installed. ``uavplan sweep`` starts its local cluster with one numba
-thread per worker process; workers of an existing cluster are best started the same way
-(``NUMBA_NUM_THREADS=1 dask worker ADDRESS --nthreads 1``).
+thread per worker process and :data:`LOCAL_CLUSTER_CONFIG`; workers of an existing
+cluster are best started the same way (``NUMBA_NUM_THREADS=1 dask worker ADDRESS
+--nthreads 1``, with ``distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_: null``
+in their Dask config).
 """
 
 from __future__ import annotations
@@ -629,6 +631,18 @@ def pending_items(sweep: Sweep, store: ResultStore, limit: int | None = None) ->
 
 
 # -- running on Dask ------------------------------------------------------------------------------
+#: The Dask settings of the local clusters ``uavplan sweep`` starts. The processes are the
+#: parallelism, and the workers run without Dask's sampling profiler (it costs a few per
+#: cent of every item) and with glibc's own malloc thresholds: Dask sets
+#: ``MALLOC_TRIM_THRESHOLD_=65536`` in its workers, which turns off glibc's dynamic mmap
+#: threshold (mallopt(3)), so that every array of more than 128 KiB (a mesh's edge costs,
+#: a search's tables) is mapped afresh, and a mission runs about 20% slower.
+LOCAL_CLUSTER_CONFIG = {
+    "distributed.worker.profile.enabled": False,
+    "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None,
+}
+
+
 class ClusterError(RuntimeError):
     """The cluster lost tasks (a scheduler gone, say); finished items are kept."""
 
