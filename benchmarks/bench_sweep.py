@@ -48,11 +48,12 @@ def bench_sweep(items: int) -> sw.Sweep:
 
 
 def plain_loop(spec: sw.Sweep, items: list[sw.Item]) -> list[dict]:
-    """The sweep's work, item by item, in this process."""
+    """The sweep's work, item by item, in this process: as on a worker, each item builds
+    its one mesh and computes the exact bound on it."""
     rows = []
     for it in items:  # one item per seed, so one scenario each
         data = spec.scenario_data(spec.base_scenario(it.seed), it)
-        rows.append(sw.run_item(it, spec.run, data, None, sw.exact_cost(data)))
+        rows.append(sw.run_item(it, spec.run, data))
     return rows
 
 
