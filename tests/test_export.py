@@ -15,7 +15,7 @@ from typer.testing import CliRunner
 
 from uavplan import export
 from uavplan.cli import app
-from uavplan.report import final_plans, scenario_of
+from uavplan.outputs import final_plans, scenario_of
 from uavplan.scenario import Origin, ScenarioError
 from uavplan.smoothing import merge_collinear
 

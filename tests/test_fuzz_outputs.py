@@ -18,7 +18,7 @@ from samples import real_mission, real_result
 from test_fuzz_scenario import leaves, trees
 
 from uavplan import export, plotting
-from uavplan.report import check_output, uav_rows
+from uavplan.outputs import check_output, uav_rows
 from uavplan.scenario import ScenarioError
 
 

@@ -1,9 +1,8 @@
-"""Reading result/mission files, and the self-contained HTML report (opened in chromium)."""
+"""The self-contained HTML report (also opened in chromium)."""
 
 from __future__ import annotations
 
 import base64
-import copy
 import hashlib
 import html
 import json
@@ -13,104 +12,12 @@ import subprocess
 
 import numpy as np
 import pytest
-from samples import SMALL
 from typer.testing import CliRunner
 
 from uavplan.cli import app
-from uavplan.report import (
-    check_output,
-    final_plans,
-    load_output,
-    report_html,
-    threats_at,
-    uav_rows,
-    write_report,
-)
-from uavplan.scenario import ScenarioError
+from uavplan.report import report_html, write_report
 
 runner = CliRunner()
-
-
-# -- reading ---------------------------------------------------------------------------
-
-def test_results_and_missions_real_and_hand_made_pass_the_check(
-    result_data, mission_data, hand_mission_data
-):
-    for data in (result_data, mission_data, hand_mission_data):
-        assert check_output(data) is data
-
-
-def _broken(result_data, mission_data):
-    def edit(data, fn):
-        d = copy.deepcopy(data)
-        fn(d)
-        return d
-
-    return [
-        ([1, 2], "not a JSON object"),
-        ({"scenario": "x"}, "format is missing"),
-        (edit(result_data, lambda d: d.update(format="geojson")), "format is 'geojson'"),
-        (edit(result_data, lambda d: d.pop("uavs")), "uavs: Field required"),
-        (edit(result_data, lambda d: d["uavs"][1].pop("smoothed_km")),
-         "uavs[1].smoothed_km: Field required"),
-        (edit(result_data, lambda d: d["uavs"][0].update(waypoints_km=[[1, 2, 3]])),
-         "uavs[0].waypoints_km[0]"),
-        (edit(result_data, lambda d: d.pop("scenario_data")), "missing key 'scenario_data'"),
-        (edit(result_data, lambda d: d["scenario_data"]["region"].update(width_km=-1)),
-         "scenario_data: region.width_km"),
-        (edit(mission_data, lambda d: d.update(plans=[])), "plans: List should have at least"),
-        (edit(mission_data, lambda d: d["uavs"][0].update(track=[[0, 1, 2]])),
-         "uavs[0].track[0]"),
-        (edit(mission_data, lambda d: d["events"][0].pop("kind")),
-         "events[0].kind: Field required"),
-        (edit(mission_data, lambda d: d["plans"][1]["uavs"][0].pop("id")),
-         "plans[1].uavs[0].id: Field required"),
-    ]
-
-
-def test_files_that_are_not_uavplan_outputs_get_one_line_naming_the_field(
-    result_data, mission_data
-):
-    for data, words in _broken(result_data, mission_data):
-        with pytest.raises(ScenarioError) as err:
-            check_output(data, "in.json")
-        msg = str(err.value)
-        assert msg.startswith("in.json") and words in msg and "\n" not in msg, msg
-
-
-def test_load_output_reads_files_and_rejects_scenarios_and_garbage(tmp_path, files):
-    assert load_output(files / "mission.json")["format"] == "uavplan-mission/1"
-    (tmp_path / "sc.yaml").write_text(json.dumps(SMALL))
-    (tmp_path / "bad.json").write_text("{not json")
-    for name in ("sc.yaml", "bad.json", "missing.json"):
-        with pytest.raises(ScenarioError, match=name):
-            load_output(tmp_path / name)
-
-
-def test_final_plan_of_each_uav_is_its_last_replan(hand_mission_data, result_data):
-    finals = final_plans(hand_mission_data)
-    assert list(finals) == ["UAV-1", "UAV-2"]
-    for plan, u in finals.values():
-        assert plan["replan"] == 1 and u["departure_s"] == 10.0
-    assert all(plan is result_data for plan, _ in final_plans(result_data).values())
-
-
-def test_threats_follow_updates_and_detections(mission_data):
-    before, after = threats_at(mission_data, 19.0), threats_at(mission_data)
-    assert before[0]["radius_km"] == 3.0 and after[0]["radius_km"] == 4.0
-    assert [t["popup"] for t in after] == [False, True]
-    assert after[1]["detected_s"] is not None
-
-
-def test_uav_rows_report_the_flown_numbers_of_a_mission(mission_data, result_data):
-    rows = uav_rows(mission_data)
-    for row, u in zip(rows, mission_data["uavs"], strict=True):
-        xy = np.asarray(u["track"])[:, 1:3]
-        assert row["length_km"] == pytest.approx(np.hypot(*np.diff(xy, axis=0).T).sum())
-        assert row["arrival_s"] == u["arrival_s"] and row["threat"] == u["threat_flown"]
-        assert row["eta_s"] == mission_data["plans"][-1]["eta_s"]
-    for row, u in zip(uav_rows(result_data), result_data["uavs"], strict=True):
-        assert row["length_km"] == u["flown_length_km"] and row["speed_mps"] == u["speed_mps"]
 
 
 # -- the report ------------------------------------------------------------------------

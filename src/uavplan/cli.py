@@ -296,7 +296,7 @@ def _progress_bar(label: str, quiet: bool):
 
 
 def _read_output(path: str) -> dict:
-    from .report import load_output
+    from .outputs import load_output
 
     return load_output(path)
 
@@ -381,7 +381,7 @@ def animate(
 ) -> None:
     """Replay a mission as an animated GIF (or MP4 where ffmpeg is installed)."""
     from . import plotting
-    from .report import is_mission
+    from .outputs import is_mission
 
     data = _read_output(mission_path)
     if not is_mission(data):

@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 import pymap3d
 
-from .report import final_plans, is_mission, scenario_of, threats_at
+from .outputs import final_plans, is_mission, scenario_of, threats_at
 from .scenario import Origin, ScenarioError
 from .smoothing import merge_collinear
 

@@ -30,7 +30,7 @@ import numpy as np
 from .aco import AntColonies
 from .mesh import Mesh
 from .planning import Departure, plan_team
-from .results import TeamPlan, json_ready
+from .results import MISSION_FORMAT, TeamPlan, json_ready
 from .scenario import Scenario
 from .smoothing import Trajectory
 from .threats import ThreatDisc, segment_threat_cost
@@ -129,7 +129,7 @@ class Mission:
             d.update({"t_s": t, "cause": cause, "replan": k})
             plans.append(d)
         return json_ready({
-            "format": "uavplan-mission/1",
+            "format": MISSION_FORMAT,
             "scenario": self.scenario.name,
             "seed": self.seed,
             "status": self.status,

@@ -24,7 +24,7 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Circle, Patch, Rectangle
 from matplotlib.ticker import MaxNLocator
 
-from .report import flown_km, is_mission, plans_of, scenario_of, threats_at
+from .outputs import flown_km, is_mission, plans_of, scenario_of, threats_at
 
 __all__ = [
     "FIGURES",

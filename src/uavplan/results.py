@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 import os
 import re
-import tempfile
+import secrets
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -13,7 +13,12 @@ import numpy as np
 
 from .smoothing import Trajectory
 
-__all__ = ["Candidate", "UavPlan", "TeamPlan", "write_json", "json_ready", "SAMPLE_KM"]
+__all__ = ["Candidate", "UavPlan", "TeamPlan", "write_json", "json_ready", "SAMPLE_KM",
+           "RESULT_FORMAT", "MISSION_FORMAT"]
+
+#: The ``format`` field of result.json and mission.json.
+RESULT_FORMAT = "uavplan-result/1"
+MISSION_FORMAT = "uavplan-mission/1"
 
 #: Spacing of the densely sampled smoothed path in result files.
 SAMPLE_KM = 0.1
@@ -136,7 +141,7 @@ class TeamPlan:
         """SPEC §9's JSON form (``scenario_data`` holds the whole scenario if asked)."""
         extra = {"scenario_data": self.scenario_data} if include_scenario else {}
         return json_ready({
-            "format": "uavplan-result/1",
+            "format": RESULT_FORMAT,
             "scenario": self.scenario,
             "planner": self.planner,
             "seed": self.seed,
@@ -189,28 +194,36 @@ def dumps(data: dict) -> str:
                         text) + "\n"
 
 
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
+def _create_beside(path: Path) -> tuple[int, Path]:
+    """A new, empty temporary file in ``path``'s folder, opened for writing.
+
+    It is created with mode 0o666, which the process's umask reduces as for any new file
+    (``tempfile.mkstemp`` would make it owner-only, and reading the umask means setting
+    it, which other threads would see).
+    """
+    folder = path.parent
+    for _ in range(100):
+        tmp = folder / f".{path.name}.{secrets.token_hex(6)}.tmp"
+        try:
+            return os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666), tmp
+        except FileExistsError:
+            continue
+        except OSError as e:  # name the file the user asked for, not the temporary one
+            raise OSError(e.errno, f"cannot write: {e.strerror}", str(path)) from None
+    raise FileExistsError(f"{folder}: no free temporary name for {path.name}")
 
 
 def write_atomic(path: str | Path, content: str | bytes) -> None:
     """Write a file atomically (temp file, fsync, rename); the old file stays until then."""
     path = Path(path)
     mode = "wb" if isinstance(content, bytes) else "w"
-    try:
-        fd, tmp = tempfile.mkstemp(dir=path.parent or ".", prefix=f".{path.name}.", suffix=".tmp")
-    except OSError as e:  # name the file the user asked for, not the temporary one
-        raise OSError(e.errno, f"cannot write: {e.strerror}", str(path)) from None
+    fd, tmp = _create_beside(path)
     try:
         with os.fdopen(fd, mode) as fh:
             fh.write(content)
             fh.flush()
-            # mkstemp makes owner-only files; give the new file the usual permissions
-            os.fchmod(fh.fileno(), 0o666 & ~_umask())
             os.fsync(fh.fileno())
         os.replace(tmp, path)
     except BaseException:
-        Path(tmp).unlink(missing_ok=True)
+        tmp.unlink(missing_ok=True)
         raise

@@ -20,6 +20,7 @@ from pydantic import (
 
 __all__ = [
     "ScenarioError",
+    "InputModel",
     "Region",
     "Cost",
     "Threat",
@@ -49,11 +50,14 @@ PositiveFloat = Annotated[float, Field(gt=0)]
 Point = tuple[float, float]
 
 
-class _Model(BaseModel):
+class InputModel(BaseModel):
+    """The base of every input-file model: unknown keys are errors, numbers are finite, and
+    a validated model is frozen."""
+
     model_config = ConfigDict(extra="forbid", allow_inf_nan=False, frozen=True)
 
 
-class Region(_Model):
+class Region(InputModel):
     """The battlefield rectangle ``[0, width_km] x [0, height_km]`` and its mesh spacing."""
 
     width_km: PositiveFloat
@@ -84,7 +88,7 @@ class Region(_Model):
         return int(nx * ny)
 
 
-class Cost(_Model):
+class Cost(InputModel):
     """Eq. 3: ``J = f * J_threat + (1 - f) * J_fuel``, plus a keep-out term for planning.
 
     ``keep_out_per_km`` is added, per km, to every edge that passes inside a threat, so
@@ -97,7 +101,7 @@ class Cost(_Model):
     keep_out_per_km: float = Field(1000.0, ge=0, le=1e9)
 
 
-class Threat(_Model):
+class Threat(InputModel):
     """A circular threat: centre, radius and grade (Eq. 2's weight)."""
 
     center_km: Point
@@ -111,7 +115,7 @@ class PopupThreat(Threat):
     appears_at_s: float = Field(0.0, ge=0)
 
 
-class ThreatUpdate(_Model):
+class ThreatUpdate(InputModel):
     """A known threat whose radius or grade changes at ``at_s`` (the paper's uncertain threats).
 
     ``threat`` numbers the known threats first (0-based) and then the pop-ups.
@@ -129,7 +133,7 @@ class ThreatUpdate(_Model):
         return self
 
 
-class Uav(_Model):
+class Uav(InputModel):
     """One UAV: start, target, speed range and the smallest turn radius it can fly."""
 
     id: str = Field(min_length=1, max_length=64)
@@ -155,7 +159,7 @@ class Uav(_Model):
 Algorithm = Literal["aco", "exact", "prioritized", "ant-system"]
 
 
-class Planner(_Model):
+class Planner(InputModel):
     """Planner settings; defaults are the paper's (§4) with the stronger heuristic.
 
     ``heuristic: paper`` is Eq. 9 as written; ``heuristic: cost-to-go`` (the default)
@@ -206,7 +210,7 @@ class Planner(_Model):
         return self
 
 
-class Simulation(_Model):
+class Simulation(InputModel):
     """Mission clock step and sensor range (SPEC §6).
 
     ``replan_interval_s`` is the replanning hysteresis: after a replan the team waits at
@@ -222,7 +226,7 @@ class Simulation(_Model):
     max_time_s: PositiveFloat | None = None
 
 
-class Origin(_Model):
+class Origin(InputModel):
     """Geodetic position of the region's (0, 0) corner, for exports."""
 
     lat_deg: float = Field(47.0, ge=-89, le=89)
@@ -230,7 +234,7 @@ class Origin(_Model):
     alt_m: float = Field(1000.0, ge=-500, le=20_000)
 
 
-class Scenario(_Model):
+class Scenario(InputModel):
     """A whole scenario file (SPEC §8)."""
 
     name: str = "scenario"

@@ -80,12 +80,12 @@ from .results import TeamPlan, json_ready, write_atomic, write_json
 from .scenario import (
     BUILTIN_SCENARIOS,
     Cost,
+    InputModel,
     Planner,
     Region,
     Scenario,
     ScenarioError,
     Simulation,
-    _Model,
     builtin_scenario,
     describe_error,
     load_scenario,
@@ -155,7 +155,7 @@ CountSpan = _span(Annotated[int, Field(ge=0, le=1000)])
 UavSpan = _span(Annotated[int, Field(ge=1, le=1000)])
 
 
-class RegionSpan(_Model):
+class RegionSpan(InputModel):
     """Ranges of the region's size; the mesh spacing is fixed."""
 
     width_km: PositiveSpan = (60.0, 60.0)
@@ -172,7 +172,7 @@ class RegionSpan(_Model):
         return self
 
 
-class Generator(_Model):
+class Generator(InputModel):
     """Ranges ``[low, high]`` (or one value) for :func:`uavplan.generate.random_scenario`.
 
     ``speed_mps`` is every UAV's speed range; ``cost``, ``planner`` and ``simulation`` are
@@ -205,7 +205,7 @@ def _unique(v: list) -> list:
     return v
 
 
-class SweepFile(_Model):
+class SweepFile(InputModel):
     """A sweep file as written; :func:`parse_sweep` resolves it into a :class:`Sweep`."""
 
     name: str = "sweep"
@@ -339,7 +339,7 @@ class Sweep:
         return data
 
 
-def _check_value(model: type[_Model], base: _Model, name: str, value: object) -> object:
+def _check_value(model: type[InputModel], base: InputModel, name: str, value: object) -> object:
     """One grid value as ``model`` stores it; a ValidationError if the value itself is bad.
 
     A value that is fine alone but not with the base's other fields (``tau_min`` above the
@@ -353,7 +353,7 @@ def _check_value(model: type[_Model], base: _Model, name: str, value: object) ->
     return TypeAdapter(model.model_fields[name].annotation).validate_python(value)
 
 
-def _axis(key: str, raw: object, bases: dict[str, _Model], source: str) -> Axis:
+def _axis(key: str, raw: object, bases: dict[str, InputModel], source: str) -> Axis:
     section, _, name = key.rpartition(".")
     section = section or "planner"
     where = f"{source}: grid.{key}"
