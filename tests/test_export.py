@@ -13,7 +13,7 @@ import pytest
 from pymavlink import mavwp
 from typer.testing import CliRunner
 
-from uavplan import export
+from uavplan import export, geodesy
 from uavplan.cli import app
 from uavplan.outputs import final_plans, scenario_of
 from uavplan.scenario import Origin, ScenarioError
@@ -30,11 +30,11 @@ def _enu_km(lat, lon, alt, origin: Origin) -> np.ndarray:
 def test_kilometres_map_to_geodetic_and_back_at_the_origin_altitude():
     origin = Origin(lat_deg=-33.9, lon_deg=151.2, alt_m=120.0)
     xy = np.array([[0.0, 0.0], [60.0, 0.0], [0.0, 70.0], [60.0, 70.0], [12.3, 45.6]])
-    lat, lon = export.to_geodetic(xy, origin)
+    lat, lon = geodesy.to_geodetic(xy, origin)
     assert lat[0] == pytest.approx(origin.lat_deg) and lon[0] == pytest.approx(origin.lon_deg)
     assert lat[2] > lat[0] and lon[1] > lon[0]  # north is +y, east is +x
     assert np.abs(_enu_km(lat, lon, origin.alt_m, origin) - xy).max() < 1e-6  # < 1 mm
-    assert np.abs(export.to_local_km(lat, lon, origin) - xy).max() < 1e-6
+    assert np.abs(geodesy.to_local_km(lat, lon, origin) - xy).max() < 1e-6
     _, _, h = pymap3d.enu2geodetic(xy[:, 0] * 1000, xy[:, 1] * 1000, 0.0, origin.lat_deg,
                                    origin.lon_deg, origin.alt_m)
     assert np.max(h - origin.alt_m) > 100  # the plane rises off the Earth: the fix matters

@@ -1,11 +1,8 @@
 """Exports of results and missions: GeoJSON, CSV and MAVLink mission files.
 
-Kilometres become latitude and longitude through the scenario's ``origin`` (the geodetic
-position of the region's (0, 0) corner): ``x_km`` is east and ``y_km`` north in the local
-ENU frame at the origin (pymap3d, WGS84). A point ``(x, y)`` maps to the point at the
-origin's altitude ``alt_m`` whose ENU east/north coordinates are ``(x, y)``, so that
-``pymap3d.geodetic2enu(lat, lon, alt_m, *origin)`` gives back ``(x, y)`` exactly. Heights
-are ellipsoidal (no geoid model); the waypoint altitude is ``alt_m`` throughout.
+Kilometres become latitude and longitude through the scenario's ``origin`` (see
+:mod:`uavplan.geodesy`). Heights are ellipsoidal (no geoid model); the waypoint altitude
+is ``alt_m`` throughout.
 
 Each UAV's exported path is its *final plan*: the last plan it is part of (for a mission,
 the one made at the last replanning, which starts where the UAV left its old path).
@@ -21,16 +18,14 @@ import re
 from pathlib import Path
 
 import numpy as np
-import pymap3d
 
+from .geodesy import to_geodetic
 from .outputs import final_plans, is_mission, scenario_of, threats_at
 from .scenario import Origin, ScenarioError
 from .smoothing import merge_collinear
 
 __all__ = [
     "FORMATS",
-    "to_geodetic",
-    "to_local_km",
     "geojson",
     "csv_text",
     "wpl_text",
@@ -56,35 +51,6 @@ _MAV_TYPE_FIXED_WING = 1
 _MAV_AUTOPILOT_GENERIC = 0
 _QGC_ALTITUDE_ABSOLUTE = 2
 _CIRCLE_VERTICES = 72
-
-
-# -- coordinates -----------------------------------------------------------------------
-
-
-def to_geodetic(xy_km, origin: Origin) -> tuple[np.ndarray, np.ndarray]:
-    """Latitude and longitude (degrees) of local points ``(..., 2)`` in km.
-
-    The point returned has east/north ``xy_km`` in the origin's ENU frame and ellipsoidal
-    height ``origin.alt_m`` (its ENU up is found by three Newton steps; the Earth curves
-    away by up to a few hundred metres over a region).
-    """
-    xy = np.asarray(xy_km, dtype=float) * 1000.0
-    e, n = xy[..., 0], xy[..., 1]
-    up = np.zeros_like(e)
-    for _ in range(3):
-        lat, lon, h = pymap3d.enu2geodetic(e, n, up, origin.lat_deg, origin.lon_deg,
-                                           origin.alt_m)
-        up = up - (np.asarray(h) - origin.alt_m)
-    lat, lon, _ = pymap3d.enu2geodetic(e, n, up, origin.lat_deg, origin.lon_deg, origin.alt_m)
-    return np.asarray(lat, dtype=float), np.asarray(lon, dtype=float)
-
-
-def to_local_km(lat_deg, lon_deg, origin: Origin) -> np.ndarray:
-    """The inverse of :func:`to_geodetic`: local ``(..., 2)`` km of points at ``alt_m``."""
-    e, n, _ = pymap3d.geodetic2enu(np.asarray(lat_deg, dtype=float),
-                                   np.asarray(lon_deg, dtype=float), origin.alt_m,
-                                   origin.lat_deg, origin.lon_deg, origin.alt_m)
-    return np.stack([np.asarray(e), np.asarray(n)], axis=-1) / 1000.0
 
 
 # -- what each UAV flies ---------------------------------------------------------------
