@@ -33,7 +33,7 @@ def run(runs: int) -> dict:
             mission_s.append(m.simulate_s)
             spread.append(m.arrival_spread_s)
             sep.append(m.min_separation_km)
-            flown.append(sum(u["threat_flown"] for u in m.uavs))
+            flown.append(sum(u.threat_flown for u in m.uavs))
             cost.append(sum(u.chosen.cost for u in m.plans[-1][2].uavs))
         rows[label] = {
             "replan_ms_median": statistics.median(replan_ms),
@@ -46,7 +46,7 @@ def run(runs: int) -> dict:
             "final_plan_cost_median": statistics.median(cost),
         }
     # the same missions without replanning: the pre-plan flown through the pop-ups
-    flown = [sum(u["threat_flown"] for u in simulate(sc, seed=s + 1, replan=False).uavs)
+    flown = [sum(u.threat_flown for u in simulate(sc, seed=s + 1, replan=False).uavs)
              for s in range(runs)]
     rows["no replanning"] = {"threat_flown_median": statistics.median(flown)}
     return {"scenario": sc.name, "runs": runs, "rows": rows, "targets": TARGETS}

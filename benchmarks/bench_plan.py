@@ -30,7 +30,7 @@ from rich.console import Console
 from rich.table import Table
 
 from uavplan.aco import _kernels as K
-from uavplan.aco.colony import step_cap
+from uavplan.aco.colony import cost_to_go_tables, step_cap
 from uavplan.generate import random_scenario
 from uavplan.mesh import Mesh, turn_steps
 from uavplan.planning import plan_team
@@ -104,7 +104,8 @@ def time_cli(path: Path, repeats: int) -> dict:
 
 
 def walk_throughput(scenario, heuristic: str, calls: int) -> dict:
-    """Ant-steps per second of ``walk_colonies`` on one thread, paper parameters."""
+    """Ant-steps per second of the colonies' walk on one thread, paper parameters: the
+    colonies' kernel without the pheromone update (walks, and the candidates merged)."""
     mesh = Mesh.from_scenario(scenario)
     p = scenario.planner
     turn = turn_steps(p.max_turn_deg)
@@ -114,12 +115,7 @@ def walk_throughput(scenario, heuristic: str, calls: int) -> dict:
     n_col, m = len(starts), p.ants
     if heuristic == "cost-to-go":
         heur = K.HEUR_COST_TO_GO
-        uniq, slot = np.unique(targets, return_inverse=True)
-        blocked = np.zeros(mesh.n_nodes, dtype=np.bool_)
-        # as uavplan.planning builds it: a node cost-to-go seen from every heading
-        h = K.node_cost_to_go_many(mesh.neighbor, mesh.cost, uniq.astype(np.int64), blocked)
-        ctg = np.broadcast_to(h[:, :, None], (*h.shape, 8))
-        slot = slot.astype(np.int64)
+        ctg, slot = cost_to_go_tables(mesh, targets)  # as the colonies build them
         eps = 0.2 * float(mesh.cost[np.isfinite(mesh.cost)].min())
         shortest = max(int(np.hypot(*(mesh.xy(s) - mesh.xy(t))) / mesh.spacing_km)
                        for s, t in zip(starts, targets, strict=True))
@@ -132,17 +128,21 @@ def walk_throughput(scenario, heuristic: str, calls: int) -> dict:
     point_total = tau_p.sum(axis=0, dtype=np.float64)  # Eq. 10's sum over colonies
     rng = np.random.default_rng(0)
     seeds = rng.integers(0, 2**64, size=calls + 1, dtype=np.uint64)
-    visited = np.zeros((1, mesh.n_nodes), dtype=np.int64)
-    paths = np.zeros((n_col, m, max_steps + 1), dtype=np.int32)
-    lens = np.zeros((n_col, m), dtype=np.int64)
-    costs = np.zeros((n_col, m))
+    graph = (mesh.neighbor, mesh.cost, mesh.nx, mesh.spacing_km)
+    team = (starts, heads, targets, turn)
+    steer = (heur, ctg, slot, eps, p.alpha, p.beta)
+    rules = (p.rho, p.q, p.tau_min, p.tau_max, K.RULE_BELOW_MEAN, True)
+    walks = (np.zeros((1, mesh.n_nodes), dtype=np.int64),
+             np.zeros((n_col, m, max_steps + 1), dtype=np.int32),
+             np.zeros((n_col, m), dtype=np.int64), np.zeros((n_col, m)))
+    found = (np.zeros((n_col, 1, max_steps + 1), dtype=np.int32),
+             np.zeros((n_col, 1), dtype=np.int64), np.full((n_col, 1), np.inf),
+             np.zeros(n_col, dtype=np.int64), np.empty((calls + 1, n_col)))
 
     def walk(k):
-        K.walk_colonies(mesh.neighbor, mesh.cost, mesh.nx, mesh.spacing_km, starts, heads,
-                        targets, heur, ctg, slot, eps, tau_e, tau_p, point_total, n_col,
-                        p.alpha, p.beta, turn, seeds[k], visited, k * n_col * m, paths,
-                        lens, costs)
-        return int((lens - 1).sum())
+        K.colony_iterations(graph, team, steer, (tau_e, tau_p, point_total), rules, walks,
+                            found, (seeds[k:k + 1], k, 0, m, False))
+        return int((walks[2] - 1).sum())
 
     def run():
         walk(0)  # compile or load from the cache
@@ -153,7 +153,7 @@ def walk_throughput(scenario, heuristic: str, calls: int) -> dict:
 
     steps, elapsed = with_threads(1, run)
     return {"ant_steps": steps, "seconds": elapsed, "steps_per_s": steps / elapsed,
-            "dead_ants_last_call": int(np.isinf(costs).sum())}
+            "dead_ants_last_call": int(np.isinf(walks[3]).sum())}
 
 
 # -- quality -----------------------------------------------------------------------------------
@@ -254,7 +254,7 @@ def main(argv=None) -> int:
         ("plan_team, building the mesh (median)", default["with_mesh_s"] * 1e3, "ms", 50.0,
          "<="),
         ("uavplan plan subprocess, warm cache (median)", cli["median_s"], "s", 3.0, "<="),
-        ("walk_colonies, 1 thread, default heuristic", walk["cost-to-go"]["steps_per_s"] / 1e6,
+        ("ant walk, 1 thread, default heuristic", walk["cost-to-go"]["steps_per_s"] / 1e6,
          "M steps/s", 10.0, ">="),
         ("paper scenario, aco/cost-to-go median ratio", paper_q["aco/cost-to-go"]["median"],
          "", 1.02, "<="),
@@ -276,7 +276,7 @@ def main(argv=None) -> int:
               f"{cli['best_s']:.2f} s")
     for h, row in walk.items():
         note = "" if h == "cost-to-go" else " (no target)"
-        t.add_row(f"walk_colonies, heuristic {h}{note}, {row['ant_steps']:,} ant-steps", "1",
+        t.add_row(f"ant walk, heuristic {h}{note}, {row['ant_steps']:,} ant-steps", "1",
                   f"{row['steps_per_s'] / 1e6:.1f} M steps/s", "")
     console.print(t)
 

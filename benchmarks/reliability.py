@@ -43,7 +43,7 @@ def hostile() -> list[dict]:
             "mission": mission.status,
             "replans": mission.replans,
             "detections": sum(e.kind == "detect" for e in mission.events),
-            "arrived": sum(u["status"] == "arrived" for u in mission.uavs),
+            "arrived": sum(u.status == "arrived" for u in mission.uavs),
             "uavs": len(mission.uavs),
         })
     return rows
@@ -57,8 +57,8 @@ def soak(n: int) -> dict:
     arrived = aborted = replans = 0
     for seed in range(n):
         m = simulate(random_scenario(seed, **SOAK))
-        arrived += sum(u["status"] == "arrived" for u in m.uavs)
-        aborted += sum(u["status"] == "aborted" for u in m.uavs)
+        arrived += sum(u.status == "arrived" for u in m.uavs)
+        aborted += sum(u.status == "aborted" for u in m.uavs)
         replans += m.replans
     return {"missions": n, "seconds": time.perf_counter() - tic, "rss_before_mib": before,
             "rss_after_mib": _rss_mib(), "arrived": arrived, "aborted": aborted,

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from uavplan.aco import _kernels as K
+from uavplan import _search as S
 from uavplan.mesh import Mesh
 from uavplan.scenario import builtin_scenario, parse_scenario
 
@@ -62,7 +62,7 @@ def cost_to_go_tables(mesh, targets, turn):
     """
     uniq, slot = np.unique(np.asarray(targets), return_inverse=True)
     blocked = np.zeros(mesh.n_nodes, dtype=np.bool_)
-    ctg = np.stack([K.cost_to_go(mesh.neighbor, mesh.cost, int(t), turn, blocked)
+    ctg = np.stack([S.cost_to_go(mesh.neighbor, mesh.cost, int(t), turn, blocked)
                     for t in uniq]).astype(np.float32)
     return ctg, slot.astype(np.int64)
 

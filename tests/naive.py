@@ -1,4 +1,4 @@
-"""Slow, obvious twins of the numba kernels in ``uavplan.aco._kernels`` and the smoother,
+"""Slow, obvious twins of the numba kernels (the colonies', the exact searches', the smoother's),
 and a brute force.
 
 Each twin follows the kernel's description, not its code: plain Python loops, sets for
@@ -244,21 +244,6 @@ def cost_to_go(neighbor, cost, target, turn, blocked):
                     ctg[u][a] = best
                     changed = True
     return np.array(ctg)
-
-
-def descend(neighbor, cost, ctg, start, head, target, turn, max_len):
-    """Greedy walk down ``ctg`` (lowest direction on ties); ``[]`` when it gets stuck."""
-    path, s, heading = [int(start)], int(start), int(head)
-    while s != target:
-        options = [(float(cost[s, d]) + float(ctg[neighbor[s, d], d]), d) for d in range(8)
-                   if neighbor[s, d] >= 0 and turn_ok(heading, d, turn)]
-        options = [o for o in options if o[0] < math.inf]
-        if not options or len(path) == max_len:
-            return []
-        _, d = min(options)
-        s, heading = int(neighbor[s, d]), d
-        path.append(s)
-    return path
 
 
 def node_cost_to_go(neighbor, cost, target, blocked=None):

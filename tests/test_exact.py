@@ -10,9 +10,10 @@ import numba
 import numpy as np
 import pytest
 
-from uavplan.aco import _kernels as K
+from uavplan import _search as S
 from uavplan.exact import optimal_path, optimal_paths, prioritized, prioritized_orders
 from uavplan.mesh import Mesh
+from uavplan.stop import Deadline
 from uavplan.threats import ThreatDisc
 
 
@@ -69,7 +70,7 @@ def test_can_reach_matches_twin():
         mesh, start, target, rng = _random_case(8, 500 + seed)
         blocked = rng.random(mesh.n_nodes) < 0.4
         blocked[start] = False
-        got = K.can_reach(mesh.neighbor, mesh.cost, start, target, blocked)
+        got = S.can_reach(mesh.neighbor, mesh.cost, start, target, blocked)
         assert got == naive.can_reach(mesh.neighbor, mesh.cost, start, target, blocked)
         if not got:
             walled += 1
@@ -140,7 +141,7 @@ def test_parallel_searches_equal_the_serial_ones(threads):
         orders = [list(o) for o in itertools.permutations(range(3))]
         orders.append(orders[0])  # asked twice
         plans = prioritized_orders(mesh, starts, heads, targets, 1, orders)
-        skipped = prioritized_orders(mesh, starts, heads, targets, 1, orders, lambda: True)
+        skipped = prioritized_orders(mesh, starts, heads, targets, 1, orders, Deadline(0.0))
     finally:
         numba.set_num_threads(before)
     assert [p.tolist() for p in alone] == [

@@ -149,9 +149,9 @@ def test_soak_200_missions_in_one_process():
     ended = 0
     for seed in range(200):
         mission = simulate(random_scenario(seed, **SOAK))
-        assert all(u["status"] in ("arrived", "aborted") for u in mission.uavs)
+        assert all(u.status in ("arrived", "aborted") for u in mission.uavs)
         aborted = [e for e in mission.events if e.kind == "abort"]
-        assert len(aborted) == sum(u["status"] == "aborted" for u in mission.uavs)
+        assert len(aborted) == sum(u.status == "aborted" for u in mission.uavs)
         ended += len(mission.uavs)
     growth = _rss_mib() - before
     assert growth < 50, f"resident memory grew {growth:.1f} MiB over 200 missions"

@@ -75,8 +75,8 @@ def test_every_case_gives_a_plan_and_a_finished_mission(case):
     for u in plan.uavs:
         assert u.status in STATUSES
         assert u.status == "infeasible" or u.chosen is not None
-    assert all(u["status"] in ("arrived", "aborted") for u in mission.uavs)
-    assert all(len(u["track"]) >= 2 for u in mission.uavs)
+    assert all(u.status in ("arrived", "aborted") for u in mission.uavs)
+    assert all(len(u.track) >= 2 for u in mission.uavs)
 
 
 def test_case_specific_outcomes(case):

@@ -1,4 +1,5 @@
-"""The numba kernels agree exactly with their slow twins in ``naive.py`` (same draws)."""
+"""The colonies' numba kernels agree exactly with their slow twins in ``naive.py`` (same
+draws)."""
 
 from __future__ import annotations
 
@@ -14,6 +15,9 @@ from uavplan.aco import AntColonies
 from uavplan.aco import _kernels as K
 from uavplan.mesh import Mesh
 from uavplan.threats import ThreatDisc
+
+#: The update rules the walks-only calls pass (they do not update).
+NO_UPDATE = (0.7, 10.0, 0.1, 10.0, K.RULE_BELOW_MEAN, True)
 
 RULES = [K.RULE_BELOW_MEAN, K.RULE_ITERATION_BEST, K.RULE_GLOBAL_BEST, K.RULE_ALL]
 
@@ -39,23 +43,39 @@ def _team(mesh, turn):
     return starts, heads, targets, ctg, slot
 
 
-def _walk(mesh, team, heuristic, tau_e, tau_p, alpha, beta, turn, seed, shape, visited,
-          stamp0):
-    starts, heads, targets, ctg, slot = team
-    n_col, n_ant, max_steps = shape
+def _steer(team, heuristic, alpha, beta):
+    """The kernels' ``steer`` tuple; the paper heuristic gets no cost-to-go tables."""
+    _, _, _, ctg, slot = team
     if heuristic == K.HEUR_PAPER:
-        ctg, slot, eps = np.zeros((1, 1, 8), dtype=np.float32), np.zeros_like(slot), 0.0
-    else:
-        eps = 0.05
-    paths = np.zeros((n_col, n_ant, max_steps + 1), dtype=np.int32)
-    lens = np.zeros((n_col, n_ant), dtype=np.int64)
-    costs = np.zeros((n_col, n_ant))
-    head = (mesh.neighbor, mesh.cost, mesh.nx, mesh.spacing_km, starts, heads, targets,
-            heuristic, ctg, slot, eps, tau_e, tau_p)
-    tail = (n_col, alpha, beta, turn, np.uint64(seed))
-    K.walk_colonies(*head, point_total(tau_p), *tail, visited, stamp0, paths, lens, costs)
-    twin = naive.walk_colonies(*head, *tail, n_ant, max_steps)
-    return paths, lens, costs, twin
+        return heuristic, np.zeros((1, 1, 8), dtype=np.float32), np.zeros_like(slot), 0.0, \
+            alpha, beta
+    return heuristic, ctg, slot, 0.05, alpha, beta
+
+
+def _found(n_col, n_keep, max_steps, n_it):
+    """Fresh candidate arrays and counters of :func:`colony_iterations`."""
+    return (np.zeros((n_col, n_keep, max_steps + 1), dtype=np.int32),
+            np.zeros((n_col, n_keep), dtype=np.int64), np.full((n_col, n_keep), np.inf),
+            np.zeros(n_col, dtype=np.int64), np.full((n_it, n_col), np.nan))
+
+
+def _walk(mesh, team, heuristic, tau_e, tau_p, alpha, beta, turn, seed, shape, visited, it,
+          found=None):
+    """One iteration's walks (``it``-th: its visit stamps), no update, by the kernel and
+    by the twin; the kernel also merges the candidates into ``found``."""
+    starts, heads, targets, _, _ = team
+    n_col, n_ant, max_steps = shape
+    walks = (visited, np.zeros((n_col, n_ant, max_steps + 1), dtype=np.int32),
+             np.zeros((n_col, n_ant), dtype=np.int64), np.zeros((n_col, n_ant)))
+    found = _found(n_col, 1, max_steps, it + 1) if found is None else found
+    graph = (mesh.neighbor, mesh.cost, mesh.nx, mesh.spacing_km)
+    steer = _steer(team, heuristic, alpha, beta)
+    K.colony_iterations(graph, (starts, heads, targets, turn), steer,
+                        (tau_e, tau_p, point_total(tau_p)), NO_UPDATE, walks, found,
+                        (np.array([seed], dtype=np.uint64), it, 0, n_ant, False))
+    twin = naive.walk_colonies(*graph, starts, heads, targets, *steer[:4], tau_e, tau_p,
+                               n_col, alpha, beta, turn, np.uint64(seed), n_ant, max_steps)
+    return walks, twin
 
 
 def _as_walks(paths, lens, costs):
@@ -83,8 +103,8 @@ def test_walk_matches_twin(mesh, heuristic, n_col, alpha, beta, turn, lanes):
     seen_alive = False
     for it in range(2):  # the second pass reuses the visited stamps of the first
         seed = rng.integers(0, 2**64, dtype=np.uint64)
-        paths, lens, costs, twin = _walk(mesh, team, heuristic, tau_e, tau_p, alpha, beta,
-                                         turn, seed, shape, visited, it * n_col * 16)
+        (_, paths, lens, costs), twin = _walk(mesh, team, heuristic, tau_e, tau_p, alpha,
+                                              beta, turn, seed, shape, visited, it)
         assert _as_walks(paths, lens, costs) == twin
         seen_alive |= bool(np.isfinite(costs).any())
     assert seen_alive
@@ -114,19 +134,22 @@ def test_walk_out_of_steps_is_dead(mesh):
     tau_e, tau_p = _random_pheromone(rng, 3, mesh.n_nodes)
     visited = np.zeros((2, mesh.n_nodes), dtype=np.int64)
     # 5 steps cannot reach any target
-    paths, lens, costs, twin = _walk(mesh, team, K.HEUR_COST_TO_GO, tau_e, tau_p, 3.0, 2.0,
-                                     1, 5, (3, 8, 5), visited, 0)
+    (_, paths, lens, costs), twin = _walk(mesh, team, K.HEUR_COST_TO_GO, tau_e, tau_p, 3.0,
+                                          2.0, 1, 5, (3, 8, 5), visited, 0)
     assert np.isinf(costs).all()
     assert _as_walks(paths, lens, costs) == twin
 
 
-def _iterate(mesh, team, heuristic, rng, n_col, n_ant=12, max_steps=40):
+def _iterate(mesh, team, heuristic, rng, n_col, n_ant=12, max_steps=40, lanes=2,
+             found=None):
+    """Random pheromone, and one iteration's walks on it (candidates merged into
+    ``found``)."""
     tau_e, tau_p = _random_pheromone(rng, n_col, mesh.n_nodes)
-    visited = np.zeros((2, mesh.n_nodes), dtype=np.int64)
-    paths, lens, costs, _ = _walk(mesh, team, heuristic, tau_e, tau_p, 3.0, 2.0, 1,
-                                  rng.integers(0, 2**64, dtype=np.uint64),
-                                  (n_col, n_ant, max_steps), visited, 0)
-    return tau_e, tau_p, paths, lens, costs
+    visited = np.zeros((lanes, mesh.n_nodes), dtype=np.int64)
+    walks, _ = _walk(mesh, team, heuristic, tau_e, tau_p, 3.0, 2.0, 1,
+                     rng.integers(0, 2**64, dtype=np.uint64), (n_col, n_ant, max_steps),
+                     visited, 0, found)
+    return tau_e, tau_p, walks
 
 
 @pytest.mark.parametrize("rule", RULES)
@@ -136,20 +159,18 @@ def _iterate(mesh, team, heuristic, rng, n_col, n_ant=12, max_steps=40):
 def test_update_matches_twin(mesh, rule, clamp, heuristic, lanes):
     rng = np.random.default_rng(11 + rule)
     team = _team(mesh, 1)
-    tau_e, tau_p, paths, lens, costs = _iterate(mesh, team, heuristic, rng, 3)
-    costs[2] = np.inf  # a colony whose ants all died deposits nothing
-    cand_paths = np.zeros((3, 4, paths.shape[2]), dtype=np.int32)
-    cand_lens = np.zeros((3, 4), dtype=np.int64)
-    cand_costs = np.full((3, 4), np.inf)
-    K.keep_candidates(paths, lens, costs, cand_paths, cand_lens, cand_costs)
-    walks = _as_walks(paths, lens, costs)
+    found = _found(3, 4, 40, 1)
+    tau_e, tau_p, walks = _iterate(mesh, team, heuristic, rng, 3, lanes=lanes, found=found)
+    cand_paths, cand_lens, cand_costs = found[:3]
+    walks[3][2] = np.inf  # a colony whose ants all died deposits nothing
+    cand_costs[2] = np.inf
     best = [([int(x) for x in cand_paths[c, 0, : cand_lens[c, 0]]], float(cand_costs[c, 0]))
             if np.isfinite(cand_costs[c, 0]) else None for c in range(3)]
     rho, q, lo, hi = 0.7, 10.0, 0.1, 10.0
-    want_e, want_p = naive.update_pheromone(tau_e, tau_p, walks, best, mesh.nx, rho, q, lo,
-                                            hi, rule, clamp)
-    K.update_pheromone(tau_e, tau_p, paths, lens, costs, cand_paths, cand_lens, cand_costs,
-                       mesh.nx, rho, q, lo, hi, rule, clamp, lanes)
+    want_e, want_p = naive.update_pheromone(tau_e, tau_p, _as_walks(*walks[1:]), best, mesh.nx,
+                                            rho, q, lo, hi, rule, clamp)
+    K.update_pheromone((tau_e, tau_p, point_total(tau_p)), (rho, q, lo, hi, rule, clamp),
+                       walks, found, mesh.nx)
     assert np.array_equal(tau_e, want_e)
     assert np.array_equal(tau_p, want_p)
 
@@ -193,49 +214,25 @@ def test_claims_go_to_the_run_owner_first():
     assert got == [(v, i) for v, (lo, hi) in enumerate(runs) for i in range(lo, hi)]
 
 
-def test_keep_candidates_matches_twin(mesh):
+def test_candidates_match_twin(mesh):
+    """Over several iterations, each colony keeps its cheapest distinct paths."""
     rng = np.random.default_rng(5)
     team = _team(mesh, 1)
     n_col, n_keep = 3, 4
-    max_steps = 40
-    cand_paths = np.zeros((n_col, n_keep, max_steps + 1), dtype=np.int32)
-    cand_lens = np.zeros((n_col, n_keep), dtype=np.int64)
-    cand_costs = np.full((n_col, n_keep), np.inf)
+    found = _found(n_col, n_keep, 40, 1)
+    cand_paths, cand_lens, cand_costs = found[:3]
     kept = [[] for _ in range(n_col)]
     repeats = 0
     for _ in range(6):
-        _, _, paths, lens, costs = _iterate(mesh, team, K.HEUR_COST_TO_GO, rng, n_col,
-                                            max_steps=max_steps)
-        walks = _as_walks(paths, lens, costs)
-        repeats += sum(len(c) - len({tuple(p) for p, j in c if j < math.inf}) for c in walks)
-        K.keep_candidates(paths, lens, costs, cand_paths, cand_lens, cand_costs)
-        kept = naive.keep_candidates(kept, walks, n_keep)
+        _, _, walks = _iterate(mesh, team, K.HEUR_COST_TO_GO, rng, n_col, found=found)
+        walked = _as_walks(*walks[1:])
+        repeats += sum(len(c) - len({tuple(p) for p, j in c if j < math.inf}) for c in walked)
+        kept = naive.keep_candidates(kept, walked, n_keep)
         got = [[([int(x) for x in cand_paths[c, k, : cand_lens[c, k]]], float(cand_costs[c, k]))
                 for k in range(n_keep) if np.isfinite(cand_costs[c, k])] for c in range(n_col)]
         assert got == kept
     assert repeats > 0, "no repeated path: the test did not exercise the duplicate rule"
     assert all(len(k) == n_keep for k in kept)
-
-
-@pytest.mark.parametrize("turn", [1, 2, 3, 4])
-@pytest.mark.parametrize("with_blocked", [False, True])
-def test_cost_to_go_and_descend_match_twins(turn, with_blocked):
-    mesh = Mesh(6, 5, 1.0, [ThreatDisc(2.6, 2.4, 1.7, 2.0)])
-    rng = np.random.default_rng(turn)
-    blocked = np.zeros(mesh.n_nodes, dtype=np.bool_)
-    if with_blocked:
-        blocked[rng.choice(mesh.n_nodes, 8, replace=False)] = True
-    for target in (0, mesh.n_nodes - 1, 17):
-        got = K.cost_to_go(mesh.neighbor, mesh.cost, target, turn, blocked)
-        want = naive.cost_to_go(mesh.neighbor, mesh.cost, target, turn, blocked)
-        assert np.array_equal(got, want)
-        for start in range(0, mesh.n_nodes, 5):
-            for head in (-1, 0, 3, 6):
-                path = K.descend(mesh.neighbor, mesh.cost, got, start, head, target, turn,
-                                 mesh.n_nodes)
-                twin = naive.descend(mesh.neighbor, mesh.cost, got, start, head, target, turn,
-                                     mesh.n_nodes)
-                assert path.tolist() == twin
 
 
 def _colony_state(mesh, tau_e, tau_p, n_col, n_ant, max_steps, n_keep, n_it, lanes):
@@ -263,24 +260,23 @@ def test_colony_iterations_match_the_twins_in_turn(mesh, heuristic, rule, clamp)
     ants of an iteration may be walked in batches, on any number of lanes, and the
     iterations run in one call or one at a time."""
     rng = np.random.default_rng(21 + rule)
-    starts, heads, targets, ctg, slot = _team(mesh, 1)
-    if heuristic == K.HEUR_PAPER:
-        ctg, slot, eps = np.zeros((1, 1, 8), dtype=np.float32), np.zeros_like(slot), 0.0
-    else:
-        eps = 0.05
+    team = _team(mesh, 1)
+    starts, heads, targets = team[:3]
     n_col, n_ant, max_steps, n_keep, n_it = 3, 10, 40, 3, 4
     rho, q, lo, hi, alpha, beta = 0.7, 10.0, 0.1, 10.0, 3.0, 2.0
+    steer = _steer(team, heuristic, alpha, beta)
+    ctg, slot, eps = steer[1:4]
     tau_e, tau_p = _random_pheromone(rng, n_col, mesh.n_nodes)
     seeds = rng.integers(0, 2**64, size=n_it, dtype=np.uint64)
 
     def run(st, its, a0, a1):
-        K.colony_iterations(mesh.neighbor, mesh.cost, mesh.nx, mesh.spacing_km, starts, heads,
-                            targets, heuristic, ctg, slot, eps, st["tau_e"], st["tau_p"],
-                            st["total"], n_col, alpha, beta, 1, seeds[its], its.start,
-                            st["visited"], st["paths"], st["lens"], st["costs"],
-                            st["cand_paths"], st["cand_lens"], st["cand_costs"], st["dead"],
-                            st["convergence"], rho, q, lo, hi, rule, clamp, a0, a1,
-                            a1 == n_ant)
+        K.colony_iterations(
+            (mesh.neighbor, mesh.cost, mesh.nx, mesh.spacing_km), (starts, heads, targets, 1),
+            steer, (st["tau_e"], st["tau_p"], st["total"]), (rho, q, lo, hi, rule, clamp),
+            (st["visited"], st["paths"], st["lens"], st["costs"]),
+            (st["cand_paths"], st["cand_lens"], st["cand_costs"], st["dead"],
+             st["convergence"]),
+            (seeds[its], its.start, a0, a1, a1 == n_ant))
 
     st = _colony_state(mesh, tau_e, tau_p, n_col, n_ant, max_steps, n_keep, n_it, 2)
     want_e, want_p = tau_e.copy(), tau_p.copy()
@@ -313,17 +309,6 @@ def test_colony_iterations_match_the_twins_in_turn(mesh, heuristic, rule, clamp)
     for name, value in st.items():
         if name != "visited":  # scratch, one row per lane
             assert np.array_equal(at_once[name], value), name
-
-
-def test_node_cost_to_go_matches_twin():
-    mesh = Mesh(6, 5, 1.0, [ThreatDisc(2.6, 2.4, 1.7, 2.0)])
-    blocked = np.zeros(mesh.n_nodes, dtype=np.bool_)
-    blocked[[8, 9, 15, 22]] = True
-    for target in (0, 17, mesh.n_nodes - 1):
-        for mask in (np.zeros_like(blocked), blocked):
-            got = K.node_cost_to_go(mesh.neighbor, mesh.cost, target, mask)
-            want = naive.node_cost_to_go(mesh.neighbor, mesh.cost, target, mask)
-            assert np.array_equal(got, want)
 
 
 def _solve_once(colonies, mesh, rng, turn=1):

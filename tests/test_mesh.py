@@ -8,7 +8,8 @@ import naive
 import numpy as np
 import pytest
 
-from uavplan.mesh import DIRS, MARGIN_SHARE, Mesh
+from uavplan.costing import MARGIN_SHARE
+from uavplan.mesh import DIRS, Mesh
 from uavplan.threats import ThreatDisc
 
 F = 0.75  # threat_weight

@@ -57,7 +57,7 @@ def test_no_popups_means_no_detection_and_no_replanning():
     assert "detect" not in _kinds(mission)
     assert "replan" not in _kinds(mission)
     assert mission.replans == 0
-    assert all(u["status"] == "arrived" for u in mission.uavs)
+    assert all(u.status == "arrived" for u in mission.uavs)
 
 
 def test_detection_happens_exactly_at_the_sensing_distance(paper, common_target):
@@ -72,7 +72,7 @@ def test_detection_happens_exactly_at_the_sensing_distance(paper, common_target)
 
             def gap(time, t=t, m=mission):
                 return min(
-                    math.dist(m.position(u["id"], time), t.center_km) - t.radius_km
+                    math.dist(m.position(u.id, time), t.center_km) - t.radius_km
                     for u in m.uavs
                 )
 
@@ -90,24 +90,24 @@ def test_after_detection_no_track_enters_the_popup(paper, common_target):
         for e in detections:
             t = threats[e.threat]
             for u in mission.uavs:
-                times = np.arange(e.t_s, u["arrival_s"], 0.1)
-                pos = np.array([mission.position(u["id"], s) for s in times])
+                times = np.arange(e.t_s, u.arrival_s, 0.1)
+                pos = np.array([mission.position(u.id, s) for s in times])
                 dist = np.hypot(pos[:, 0] - t.center_km[0], pos[:, 1] - t.center_km[1])
-                assert dist.min() >= t.radius_km, (u["id"], e.threat)
+                assert dist.min() >= t.radius_km, (u.id, e.threat)
 
 
 def test_all_uavs_arrive_within_one_step_of_the_planned_eta(paper, common_target):
     for mission in (paper, common_target):
         dt = mission.scenario.simulation.dt_s
         eta = mission.plans[-1][2].eta_s
-        arrivals = [u["arrival_s"] for u in mission.uavs]
+        arrivals = [u.arrival_s for u in mission.uavs]
         assert all(a is not None and abs(a - eta) <= dt for a in arrivals)
         assert mission.arrival_spread_s <= dt
         assert mission.arrival_spread_s == pytest.approx(max(arrivals) - min(arrivals))
 
 
 def test_closest_approach_is_reported_and_matches_the_tracks(paper):
-    tracks = [{round(p[0], 6): p[1:3] for p in u["track"]} for u in paper.uavs]
+    tracks = [{round(p[0], 6): p[1:3] for p in u.track} for u in paper.uavs]
     best = math.inf
     for i in range(len(tracks)):
         for j in range(i + 1, len(tracks)):
@@ -119,7 +119,7 @@ def test_closest_approach_is_reported_and_matches_the_tracks(paper):
 def test_tracks_are_sampled_every_step_and_speeds_stay_in_range(paper):
     dt = paper.scenario.simulation.dt_s
     for u, spec in zip(paper.uavs, paper.scenario.uavs, strict=True):
-        track = np.array(u["track"])
+        track = np.array(u.track)
         steps = np.diff(track[:-1, 0])
         assert np.allclose(steps, dt)
         lo, hi = spec.speed_mps
@@ -160,7 +160,7 @@ def test_a_threat_update_triggers_a_replan():
     assert "update" in kinds and "replan" in kinds
     upd = next(e for e in mission.events if e.kind == "update")
     assert upd.t_s == pytest.approx(40.0)
-    assert all(u["status"] == "arrived" for u in mission.uavs)
+    assert all(u.status == "arrived" for u in mission.uavs)
 
 
 def _with_popup(name: str, popup: dict, **planner):
@@ -181,8 +181,8 @@ def test_popup_on_a_uav_position_is_survived_and_explained():
     mission = simulate(sc)
     replan = next(e for e in mission.events if e.kind == "replan")
     assert "inside a threat" in replan.detail
-    assert all(x["status"] in ("arrived", "aborted") for x in mission.uavs)
-    assert all(x["arrival_s"] is not None for x in mission.uavs)
+    assert all(x.status in ("arrived", "aborted") for x in mission.uavs)
+    assert all(x.arrival_s is not None for x in mission.uavs)
 
 
 def test_popup_over_a_target_is_reported():
@@ -192,7 +192,7 @@ def test_popup_over_a_target_is_reported():
     mission = simulate(sc)
     replans = [e for e in mission.events if e.kind == "replan"]
     assert replans and "target of UAV-1, UAV-2 inside a threat" in replans[0].detail
-    assert all(x["status"] == "arrived" for x in mission.uavs)
+    assert all(x.status == "arrived" for x in mission.uavs)
 
 
 def test_impossible_simultaneous_arrival_is_said_and_every_uav_still_flies():
@@ -207,7 +207,7 @@ def test_impossible_simultaneous_arrival_is_said_and_every_uav_still_flies():
     assert "no_simultaneous_arrival" in statuses
     said = [e for e in mission.events if "simultaneous arrival impossible" in e.detail]
     assert said
-    assert all(x["status"] == "arrived" for x in mission.uavs)
+    assert all(x.status == "arrived" for x in mission.uavs)
     assert mission.arrival_spread_s > mission.scenario.simulation.dt_s
 
 

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from conftest import cost_to_go_tables, scenario_from, with_planner
 
-from uavplan import planning
+from uavplan import repair
 from uavplan.aco import AntColonies
 from uavplan.exact import optimal_path
 from uavplan.generate import crossing_scenario, random_scenario
@@ -237,7 +237,7 @@ def test_other_priority_orders_clear_shared_nodes(monkeypatch):
     offers it."""
     sc = with_planner(random_scenario(28, uavs=(2, 6), threats=(4, 10)), conflict_cost=1000)
     with_orders = plan_team(sc, seed=28)
-    monkeypatch.setattr(planning, "EXTRA_ORDERS_UAVS", 0)
+    monkeypatch.setattr(repair, "EXTRA_ORDERS_UAVS", 0)
     without = plan_team(sc, seed=28)
     assert without.shared_nodes > 0
     assert with_orders.shared_nodes == 0

@@ -60,6 +60,7 @@ the runs with an ETA and a path for every UAV, and ``eta_s`` their median ETA.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 import random
@@ -76,11 +77,12 @@ import numba
 import numpy as np
 
 from .aco import AntColonies
-from .aco import _kernels as K
+from .aco.colony import cost_to_go_tables
+from .candidates import make_candidate
 from .coordination import Option, decide, team_conflicts
 from .generate import crossing_scenario, random_scenario
 from .mesh import Mesh, turn_steps
-from .planning import make_candidate, plan_team
+from .planning import plan_team
 from .scenario import Scenario, builtin_scenario, parse_scenario
 
 __all__ = [
@@ -270,41 +272,51 @@ def mesh_graph(mesh: Mesh):
     return graph
 
 
-def run_peer(scenario: Scenario, seed: int, aco_class=None) -> Run:
+def _peer_pool() -> ProcessPoolExecutor:
+    """A process of its own for aco-routing, which draws from the global :mod:`random`
+    generator: seeding it there leaves the caller's generator alone."""
+    return ProcessPoolExecutor(1, mp_context=get_context("spawn"))
+
+
+def run_peer(scenario: Scenario, seed: int, pool: ProcessPoolExecutor | None = None) -> Run:
     """aco-routing per UAV on the scenario's mesh graph, then uavplan's decider.
 
-    Each UAV's search is seeded from ``seed`` and its index (aco-routing draws from the
-    global :mod:`random` generator, whose state is restored afterwards). A UAV whose
-    search raises (aco-routing's solution ant found no path) has no path.
+    It runs in ``pool``'s process (by default a new one). Each UAV's search is seeded from
+    ``seed`` and its index. A UAV whose search raises (aco-routing's solution ant found
+    no path) has no path. Raises :class:`RuntimeError` where aco-routing cannot be
+    imported.
     """
+    if pool is None:
+        with _peer_pool() as own:
+            return own.submit(_peer_run, scenario, seed).result()
+    return pool.submit(_peer_run, scenario, seed).result()
+
+
+def _peer_run(scenario: Scenario, seed: int) -> Run:
+    """:func:`run_peer`'s work, in the peer's own process."""
+    aco_class, reason = _peer_class()
     if aco_class is None:
-        aco_class, reason = _peer_class()
-        if aco_class is None:
-            raise RuntimeError(reason)
+        raise RuntimeError(reason)
     t0 = time.perf_counter()
     p = scenario.planner
     mesh = Mesh.from_scenario(scenario)
     graph = mesh_graph(mesh)
     starts = [mesh.node_at(*u.start_km) for u in scenario.uavs]
     targets = [mesh.node_at(*u.target_km) for u in scenario.uavs]
-    state = random.getstate()
     cands = []
-    try:
-        for k, (u, s, t) in enumerate(zip(scenario.uavs, starts, targets, strict=True)):
-            random.seed(seed * 1_000_003 + k)
-            colony = aco_class(graph, ant_max_steps=mesh.n_nodes - 1,
-                               num_iterations=p.iterations, ant_random_spawn=False,
-                               evaporation_rate=p.rho, alpha=p.alpha, beta=p.beta)
-            try:
-                path, _ = colony.find_shortest_path(s + 1, t + 1, num_ants=p.ants)
-            except Exception:  # its "No path found" (and its roulette's edge case)
-                cands.append([])
-                continue
-            nodes = np.asarray(path, dtype=np.int64) - 1
-            cands.append([make_candidate(mesh, nodes, (u.start_km,), u.target_km,
-                                         u.min_turn_radius_km)])
-    finally:
-        random.setstate(state)
+    for k, (u, s, t) in enumerate(zip(scenario.uavs, starts, targets, strict=True)):
+        random.seed(seed * 1_000_003 + k)
+        colony = aco_class(graph, ant_max_steps=mesh.n_nodes - 1,
+                           num_iterations=p.iterations, ant_random_spawn=False,
+                           evaporation_rate=p.rho, alpha=p.alpha, beta=p.beta)
+        try:
+            path, _ = colony.find_shortest_path(s + 1, t + 1, num_ants=p.ants)
+        except Exception:  # its "No path found" (and its roulette's edge case)
+            cands.append([])
+            continue
+        nodes = np.asarray(path, dtype=np.int64) - 1
+        cands.append([make_candidate(mesh, nodes, (u.start_km,), u.target_km,
+                                     u.min_turn_radius_km)])
     decision = decide(
         [[Option(c.nodes, c.planning_cost, c.trajectory.length_km)
           for c in cs] for cs in cands],
@@ -331,21 +343,22 @@ def run_peer(scenario: Scenario, seed: int, aco_class=None) -> Run:
 # -- suites ------------------------------------------------------------------------------------
 
 
-def _small_suite(suite, items, aco_class, runs, tick) -> None:
+def _small_suite(suite, items, peer, runs, tick) -> None:
     planners = list(PLANNERS)
     first = items[0][0]
     for name in planners:  # untimed: loads the numba cache
         plan_team(with_planner(first, **PLANNERS[name]), seed=items[0][1])
-    for name in [*planners, *([PEER] if aco_class else [])]:
+    for name in [*planners, *([PEER] if peer else [])]:
         runs[(suite, name)] = []
-    for sc, seed in items:
-        for name in planners:
-            variant = with_planner(sc, **PLANNERS[name])
-            runs[(suite, name)].append(_run_of(plan_team(variant, seed=seed), variant))
-            tick()
-        if aco_class:
-            runs[(suite, PEER)].append(run_peer(sc, seed, aco_class))
-            tick()
+    with _peer_pool() if peer else contextlib.nullcontext() as pool:
+        for sc, seed in items:
+            for name in planners:
+                variant = with_planner(sc, **PLANNERS[name])
+                runs[(suite, name)].append(_run_of(plan_team(variant, seed=seed), variant))
+                tick()
+            if peer:
+                runs[(suite, PEER)].append(run_peer(sc, seed, pool))
+                tick()
 
 
 def _large_child(uavs: int, side: int, seed: int, planner: str) -> Run:
@@ -384,11 +397,7 @@ def _solve_inputs(scenario: Scenario, mesh: Mesh):
     starts = np.array([mesh.node_at(*u.start_km) for u in scenario.uavs], dtype=np.int64)
     targets = np.array([mesh.node_at(*u.target_km) for u in scenario.uavs], dtype=np.int64)
     heads = np.full(len(starts), -1, dtype=np.int64)
-    uniq, slot = np.unique(targets, return_inverse=True)
-    blocked = np.zeros(mesh.n_nodes, dtype=np.bool_)
-    h = K.node_cost_to_go_many(mesh.neighbor, mesh.cost, uniq.astype(np.int64), blocked)
-    ctg = np.broadcast_to(h[:, :, None], (*h.shape, 8))
-    return starts, heads, targets, ctg, slot.astype(np.int64)
+    return starts, heads, targets, *cost_to_go_tables(mesh, targets)
 
 
 def _thread_label(n: int) -> str:
@@ -601,13 +610,14 @@ def run_bench(
         large_100 = suites is not None and "large" in chosen
     counts = {s: seeds or DEFAULT_RUNS[s] for s in chosen}
     result = BenchResult()
-    aco_class = None
+    with_peer = False
     if peer and {"paper", "random", "crowded"} & set(chosen):
-        aco_class, reason = _peer_class()
+        _, reason = _peer_class()
+        with_peer = reason is None
         if reason:
             result.notes.append(reason)
     cases = LARGE_CASES if large_100 else LARGE_CASES[:2]
-    per_run = len(PLANNERS) + (aco_class is not None)
+    per_run = len(PLANNERS) + with_peer
     total = sum(
         counts[s] * (per_run if s in ("paper", "random", "crowded") else
                      len(cases) * len(LARGE_PLANNERS) if s == "large" else 2)
@@ -624,7 +634,7 @@ def run_bench(
     runs = result.runs
     for s in chosen:
         if s in ("paper", "random", "crowded"):
-            _small_suite(s, _suite_scenarios(s, counts[s]), aco_class, runs, tick)
+            _small_suite(s, _suite_scenarios(s, counts[s]), with_peer, runs, tick)
         elif s == "large":
             _large_suite(cases, counts[s], runs, result.notes, tick)
         else:

@@ -195,9 +195,8 @@ def print_mission(mission, console: Console = out) -> None:
     console.print(table)
     for u in mission.uavs:
         console.print(
-            f"{u['id']}: {u['status']} at {_fmt(u['arrival_s'], '.2f')} s, threat flown "
-            f"{u['threat_flown']:.3f}, smallest turn radius "
-            f"{_fmt(u['min_turn_radius_km'], '.2f')} km"
+            f"{u.id}: {u.status} at {_fmt(u.arrival_s, '.2f')} s, threat flown "
+            f"{u.threat_flown:.3f}, smallest turn radius {_fmt(u.min_turn_radius_km, '.2f')} km"
         )
     console.print(
         f"replans: {mission.replans}   arrival spread: {_fmt(mission.arrival_spread_s, '.3f')} s"

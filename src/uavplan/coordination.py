@@ -13,6 +13,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from numba import njit
 
+from .statuses import PlanStatus
+
 __all__ = [
     "Option",
     "Decision",
@@ -40,12 +42,12 @@ class Option:
 class Decision:
     """The decider's answer.
 
-    ``status`` is ``"ok"``, ``"hold"`` (some UAVs fly holding loops to arrive together),
-    ``"no_simultaneous_arrival"`` (``eta_s`` is ``None``; ``windows`` says why) or
-    ``"infeasible"`` (some UAV has no candidate at all).
+    ``status`` is ``OK``, ``HOLD`` (some UAVs fly holding loops to arrive together),
+    ``NO_SIMULTANEOUS_ARRIVAL`` (``eta_s`` is ``None``; ``windows`` says why) or
+    ``INFEASIBLE`` (some UAV has no candidate at all).
     """
 
-    status: str
+    status: PlanStatus
     eta_s: float | None
     choice: list[int | None]
     speed_mps: list[float | None]
@@ -433,7 +435,7 @@ def decide(
     earliest such time (``min S`` when a conflict-free set fits it) and each UAV takes its
     cheapest way to fit it; with ``eta="cheapest"`` (the default) the team's total cost
     comes first and ``T_a`` is the earliest time the cheapest set can make. Without
-    holding loops an empty ``S`` gives ``"no_simultaneous_arrival"``. ``seeds`` are
+    holding loops an empty ``S`` gives ``NO_SIMULTANEOUS_ARRIVAL``. ``seeds`` are
     whole assignments (one option index per UAV) the search starts from. With a finite
     ``conflict_cost`` the ``cheapest`` rule weighs each shared node at that cost instead
     of avoiding shared nodes at any price.
@@ -478,7 +480,7 @@ def decide(
             k = int(conf[timing.first[i] + chosen[i], timing.first[j] + chosen[j]])
             if k:
                 pairs.append((i, j, k))
-    status = "hold" if any(holds) else "ok"
+    status = PlanStatus.HOLD if any(holds) else PlanStatus.OK
     return Decision(status, t, list(chosen), speeds, holds, windows, common, pairs)
 
 
@@ -487,7 +489,7 @@ def _without_infeasible(live, options, speeds_mps, hold_radius_km, offsets_s, st
     """Coordinate the UAVs that have candidates; the others get no choice."""
     n = len(options)
     if not live:
-        return Decision("infeasible", None, [None] * n, [None] * n, [None] * n,
+        return Decision(PlanStatus.INFEASIBLE, None, [None] * n, [None] * n, [None] * n,
                         [[] for _ in range(n)], [])
 
     def pick(values):
@@ -521,7 +523,7 @@ def _closest(options, speeds_mps, offsets_s, windows, common) -> Decision:
     for i, a in enumerate(chosen):
         t = min(max(target, w[i][0]), w[i][1])
         speeds.append(options[i][a].length_km * 1000.0 / (t - offsets_s[i]))
-    return Decision("no_simultaneous_arrival", None, chosen, speeds, [None] * len(options),
+    return Decision(PlanStatus.NO_SIMULTANEOUS_ARRIVAL, None, chosen, speeds, [None] * len(options),
                     windows, common)
 
 

@@ -1,7 +1,7 @@
 """Exact planning on the turn-constrained mesh, and the prioritized multi-UAV baseline.
 
 The optimal single-UAV path is found by a reverse A* over (node, heading) states
-(:func:`uavplan.aco._kernels.astar_path`). A walk in that state graph may revisit a node
+(:func:`uavplan._search.astar_path`). A walk in that state graph may revisit a node
 (a loop that turns the UAV round); when it does, a depth-first branch and bound over
 simple paths, bounded by the exact cost-to-go, searches for the best path without
 revisits, within :data:`BNB_BUDGET` expansions.
@@ -14,12 +14,14 @@ from concurrent.futures import ThreadPoolExecutor
 
 import numba
 import numpy as np
-from numba import njit
 
-from .aco import _kernels as K
+from . import _search as S
+from .planners import PlannerResult, Query
+from .statuses import PlannerStatus
+from .stop import NEVER, Stop
 
 __all__ = ["optimal_path", "optimal_paths", "prioritized", "prioritized_orders",
-           "priority_order", "BNB_BUDGET"]
+           "priority_order", "BNB_BUDGET", "ExactPlanner", "PrioritizedPlanner"]
 
 #: Node expansions the simple-path branch and bound may spend when the best walk revisits
 #: a node; past it the best simple path found so far is returned, its optimality unproven.
@@ -37,86 +39,15 @@ def optimal_path(mesh, start, heading, target, turn, blocked=None) -> np.ndarray
         return np.array([start], dtype=np.int64)
     if blocked is None:
         blocked = np.zeros(mesh.n_nodes, dtype=np.bool_)
-    elif not K.can_reach(mesh.neighbor, mesh.cost, start, target, blocked):
+    elif not S.can_reach(mesh.neighbor, mesh.cost, start, target, blocked):
         return np.empty(0, dtype=np.int64)
-    path = K.astar_path(mesh.neighbor, mesh.cost, mesh.nx, mesh.spacing_km,
+    path = S.astar_path(mesh.neighbor, mesh.cost, mesh.nx, mesh.spacing_km,
                         1.0 - mesh.threat_weight, start, int(heading), target, turn, blocked)
     if len(path) == 0 or len(np.unique(path)) == len(path):
         return path
-    ctg = K.cost_to_go(mesh.neighbor, mesh.cost, target, turn, blocked)
-    return _simple_bnb(mesh.neighbor, mesh.cost, ctg, start, int(heading), target, turn,
+    ctg = S.cost_to_go(mesh.neighbor, mesh.cost, target, turn, blocked)
+    return S.simple_bnb(mesh.neighbor, mesh.cost, ctg, start, int(heading), target, turn,
                        blocked, BNB_BUDGET)
-
-
-@njit(cache=True, nogil=True)
-def _simple_bnb(neighbor, cost, ctg, start, head, target, turn, blocked, budget):
-    """Depth-first branch and bound over simple paths, moves tried cheapest-first."""
-    n = neighbor.shape[0]
-    visited = np.zeros(n, dtype=np.bool_)
-    path = np.empty(n, dtype=np.int64)
-    dirs = np.empty(n, dtype=np.int64)
-    # per depth: the sorted moves still to try
-    order = np.empty((n, 8), dtype=np.int64)
-    n_opt = np.zeros(n, dtype=np.int64)
-    nxt = np.zeros(n, dtype=np.int64)
-    g = np.zeros(n + 1)
-    best = np.inf
-    best_path = np.empty(0, dtype=np.int64)
-    path[0] = start
-    dirs[0] = head
-    visited[start] = True
-    depth = 0
-    expanded = 0
-    fresh = True
-    while depth >= 0 and expanded < budget:
-        s = path[depth]
-        if fresh:
-            expanded += 1
-            m = 0
-            keys = np.empty(8)
-            for d in range(8):
-                u = neighbor[s, d]
-                if u < 0 or visited[u] or (blocked[u] and u != target):
-                    continue
-                if not K._turn_ok(dirs[depth], d, turn):
-                    continue
-                f = g[depth] + cost[s, d] + ctg[u, d]
-                if not f < best:
-                    continue
-                j = m
-                while j > 0 and keys[j - 1] > f:
-                    keys[j] = keys[j - 1]
-                    order[depth, j] = order[depth, j - 1]
-                    j -= 1
-                keys[j] = f
-                order[depth, j] = d
-                m += 1
-            n_opt[depth] = m
-            nxt[depth] = 0
-            fresh = False
-        if nxt[depth] == n_opt[depth]:
-            visited[s] = depth == 0
-            depth -= 1
-            continue
-        d = order[depth, nxt[depth]]
-        nxt[depth] += 1
-        u = neighbor[s, d]
-        gu = g[depth] + cost[s, d]
-        if not gu + ctg[u, d] < best:
-            continue
-        if u == target:
-            best = gu
-            best_path = np.empty(depth + 2, dtype=np.int64)
-            best_path[: depth + 1] = path[: depth + 1]
-            best_path[depth + 1] = u
-            continue
-        depth += 1
-        path[depth] = u
-        dirs[depth] = d
-        g[depth] = gu
-        visited[u] = True
-        fresh = True
-    return best_path
 
 
 def _on_threads(search: Callable, jobs: Sequence) -> list:
@@ -172,17 +103,59 @@ def prioritized(mesh, starts, heads, targets, turn: int, order=None) -> list[np.
 
 
 def prioritized_orders(mesh, starts, heads, targets, turn, orders,
-                       late: Callable[[], bool] | None = None) -> list[list[np.ndarray] | None]:
+                       stop: Stop = NEVER) -> list[list[np.ndarray] | None]:
     """:func:`prioritized` in each of ``orders``, in parallel (an order given twice is
-    planned once). An order not yet started when ``late()`` turns true is skipped
+    planned once). An order not yet started when ``stop()`` turns true is skipped
     (``None``)."""
     keys = [tuple(map(int, by)) for by in orders]
     distinct = list(dict.fromkeys(keys))
 
     def plan(by):
-        if late is not None and late():
+        if stop():
             return None
         return prioritized(mesh, starts, heads, targets, turn, list(by))
 
     found = dict(zip(distinct, _on_threads(plan, distinct), strict=True))
     return [found[k] for k in keys]
+
+
+def _one_candidate(query: Query, paths, status: PlannerStatus) -> PlannerResult:
+    """A result of one path (or none) per UAV; its convergence is that path's cost."""
+    return PlannerResult(
+        status=status,
+        paths=tuple((q,) if len(q) else () for q in paths),
+        convergence=tuple((query.mesh.path_cost(q),) if len(q) else () for q in paths),
+        dead_ants=(0,) * len(paths),
+    )
+
+
+class ExactPlanner:
+    """The ``exact`` planner: each UAV's optimal path on its own, conflicts ignored (the
+    lower bound of the team cost)."""
+
+    name = "exact"
+    repairs = False
+
+    def plan(self, query: Query, rng: np.random.Generator, stop: Stop = NEVER) -> PlannerResult:
+        paths = optimal_paths(query.mesh, query.starts, query.headings, query.targets,
+                              query.turn)
+        return _one_candidate(query, paths, PlannerStatus.EXACT)
+
+    def clear(self) -> None:
+        """Nothing is learned between queries."""
+
+
+class PrioritizedPlanner:
+    """The ``prioritized`` planner: UAVs planned optimally one after another, longest trip
+    first, each avoiding the nodes of those before it (:func:`prioritized`)."""
+
+    name = "prioritized"
+    repairs = False
+
+    def plan(self, query: Query, rng: np.random.Generator, stop: Stop = NEVER) -> PlannerResult:
+        paths = prioritized(query.mesh, query.starts, query.headings, query.targets,
+                            query.turn)
+        return _one_candidate(query, paths, PlannerStatus.APPROXIMATE)
+
+    def clear(self) -> None:
+        """Nothing is learned between queries."""

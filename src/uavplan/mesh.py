@@ -6,21 +6,19 @@ import copy
 from collections.abc import Sequence
 
 import numpy as np
+from numba import njit
 
+from .costing import eq3, keep_out_share
 from .threats import SAMPLE_T, ThreatDisc, threat_density
 
-__all__ = ["DIRS", "Mesh", "turn_steps", "allowed_turn"]
+__all__ = ["DIRS", "DIR_OF", "Mesh", "turn_steps", "allowed_turn", "step_dir"]
 
 #: Move directions, counter-clockwise from east in 45-degree steps.
 DIRS = np.array([[1, 0], [1, 1], [0, 1], [-1, 1], [-1, 0], [-1, -1], [0, -1], [1, -1]])
 
-
-# direction of a step (dx, dy), indexed by (dy + 1) * 3 + (dx + 1)
-_DIR_OF = np.array([5, 6, 7, 4, -1, 0, 3, 2, 1])
-
-
-#: The keep-out term within the margin of a threat, as a share of the term inside one.
-MARGIN_SHARE = 0.01
+#: The direction of a step ``(dx, dy)``, at index ``(dy + 1) * 3 + (dx + 1)``; -1 where
+#: there is no step, like a heading of -1 ("no heading yet").
+DIR_OF = np.array([5, 6, 7, 4, -1, 0, 3, 2, 1], dtype=np.int64)
 
 
 def turn_steps(max_turn_deg: int) -> int:
@@ -28,12 +26,21 @@ def turn_steps(max_turn_deg: int) -> int:
     return int(max_turn_deg) // 45
 
 
-def allowed_turn(d_from: int, d_to: int, max_steps: int) -> bool:
-    """Whether a move in direction ``d_to`` may follow one in ``d_from`` (-1: no heading yet)."""
+@njit(cache=True, inline="always")
+def allowed_turn(d_from, d_to, max_steps):
+    """Whether a move in direction ``d_to`` may follow one in ``d_from`` (-1: no heading
+    yet) when headings may change by at most ``max_steps`` 45-degree steps (the planners'
+    kernels and Python callers share this one rule)."""
     if d_from < 0:
         return True
     diff = (d_to - d_from) % 8
     return min(diff, 8 - diff) <= max_steps
+
+
+@njit(cache=True, inline="always")
+def step_dir(a, b, nx):
+    """The direction of the step from node ``a`` to its neighbour ``b`` (``nx`` nodes a row)."""
+    return DIR_OF[(b // nx - a // nx + 1) * 3 + b % nx - a % nx + 1]
 
 
 class Mesh:
@@ -138,7 +145,12 @@ class Mesh:
         nodes = np.asarray(nodes, dtype=np.int64)
         dx = np.diff(nodes % self.nx)
         dy = np.diff(nodes // self.nx)
-        return _DIR_OF[(dy + 1) * 3 + dx + 1]
+        return DIR_OF[(dy + 1) * 3 + dx + 1]
+
+    def path_cost(self, nodes) -> float:
+        """The planning cost (edge costs summed) of a path of neighbouring nodes."""
+        nodes = np.asarray(nodes, dtype=np.int64)
+        return float(self.cost[nodes[:-1], self.directions(nodes)].sum())
 
     # -- threats ----------------------------------------------------------------------------
     def _reach(self, t: ThreatDisc) -> np.ndarray:
@@ -171,11 +183,9 @@ class Mesh:
         f = self.threat_weight
         tc = self.step_km * self._threat_sum[nodes]
         self.threat_cost[nodes] = np.where(self._valid[nodes], tc, np.inf)
-        inside = self._threat_sum[nodes] > 0.0
-        near = self._near[nodes] > 0
-        rate = np.where(inside, 1.0, np.where(near, MARGIN_SHARE, 0.0)) * self.keep_out_per_km
-        self.penalty[nodes] = rate * self.step_km
-        total = f * tc + (1.0 - f) * self.step_km + self.penalty[nodes]
+        share = keep_out_share(self._threat_sum[nodes] > 0.0, self._near[nodes] > 0)
+        self.penalty[nodes] = share * self.keep_out_per_km * self.step_km
+        total = eq3(tc, self.step_km, f) + self.penalty[nodes]
         self.cost[nodes] = np.where(self._valid[nodes], total, np.inf)
 
     def set_threat(self, index: int | None, threat: ThreatDisc) -> np.ndarray:

@@ -23,19 +23,21 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from .aco import AntColonies
 from .mesh import Mesh
+from .planners import Planner, make_planner
 from .planning import Departure, plan_team
-from .results import MISSION_FORMAT, TeamPlan, json_ready
-from .scenario import Scenario
-from .smoothing import Trajectory
+from .results import Event, Flight, Leg, Mission, Replan, TeamPlan, ThreatRecord
+from .scenario import Scenario, Simulation
+from .smoothing import smooth_path
+from .statuses import EventKind, FlightStatus, MissionStatus, PlanStatus
 from .threats import ThreatDisc, segment_threat_cost
 
-__all__ = ["Event", "Mission", "simulate", "MIN_REPLAN_S"]
+__all__ = ["Event", "Mission", "ReplanPolicy", "simulate", "MIN_REPLAN_S"]
 
 #: The shortest replanning deadline (s); the deadline is otherwise the time the first UAV
 #: needs to reach its divert node.
@@ -43,108 +45,34 @@ MIN_REPLAN_S = 0.05
 
 
 @dataclass(frozen=True)
-class Event:
-    """One line of the mission timeline (SPEC §10)."""
+class ReplanPolicy:
+    """When news of threats makes the team replan (the paper's causes 1 and 2).
 
-    t_s: float
-    kind: str  # detect | update | replan | arrive | abort
-    uav: str | None = None
-    threat: int | None = None
-    eta_s: float | None = None
-    compute_s: float | None = None
-    detail: str = ""
+    News (a pop-up detected, a known threat's change shared) waits as *pending*. It is
+    acted on at once when the last replan is at least ``interval_s`` ago, else when that
+    interval is over, all the news of the interval together (hysteresis). Acting on it
+    means replanning if some of it makes a UAV's remaining trajectory enter the threat;
+    news that touches no remaining path is dropped. ``enabled=False`` never replans (the
+    pre-plan is flown whatever is learned).
+    """
 
+    interval_s: float = 5.0
+    enabled: bool = True
 
-@dataclass
-class _Leg:
-    """A stretch of flight: ``trajectory`` from arc length 0 at ``t0_s`` at ``speed_mps``."""
+    @classmethod
+    def of(cls, simulation: Simulation, enabled: bool = True) -> ReplanPolicy:
+        """The policy of a scenario's ``simulation`` block."""
+        return cls(simulation.replan_interval_s, enabled)
 
-    t0_s: float
-    trajectory: Trajectory
-    speed_mps: float
-    nodes: np.ndarray  # the plan's mesh nodes
-    waypoints_km: np.ndarray
-    heading0: int  # heading into nodes[0] (-1 unknown)
+    def due_s(self, last_replan_s: float) -> float:
+        """The earliest time pending news may be acted on."""
+        return last_replan_s + self.interval_s
 
-    def s_at(self, t_s):
-        return self.speed_mps * (np.asarray(t_s, dtype=float) - self.t0_s) / 1000.0
-
-    @property
-    def end_s(self) -> float:
-        return self.t0_s + self.trajectory.length_km * 1000.0 / self.speed_mps
-
-
-@dataclass
-class _Uav:
-    id: str
-    legs: list[_Leg]
-    track: list[list[float]] = field(default_factory=list)
-    arrival_s: float | None = None
-    aborted: bool = False
-
-    def leg_at(self, t: float) -> _Leg:
-        for leg in reversed(self.legs):
-            if leg.t0_s <= t + 1e-12:
-                return leg
-        return self.legs[0]
-
-    def position(self, t: float) -> np.ndarray:
-        leg = self.leg_at(t)
-        return leg.trajectory.at(leg.s_at(t))
-
-    @property
-    def flying(self) -> bool:
-        return self.arrival_s is None and not self.aborted
-
-
-@dataclass(frozen=True, eq=False)
-class Mission:
-    """A simulated mission: the plans, the timeline and what each UAV flew."""
-
-    scenario: Scenario
-    seed: int
-    plans: list[tuple[float, str, TeamPlan]]  # (time, cause, plan)
-    events: list[Event]
-    uavs: list[dict]
-    threats: list[dict]
-    arrival_spread_s: float | None
-    min_separation_km: float | None
-    simulate_s: float
-    status: str
-    flights: dict = field(default_factory=dict, repr=False)  # id -> flight, for position()
-
-    @property
-    def replans(self) -> int:
-        return len(self.plans) - 1
-
-    def position(self, uav_id: str, t_s: float) -> np.ndarray:
-        """Where a UAV was at mission time ``t_s`` (km), from its flown trajectories."""
-        return self.flights[uav_id].position(t_s)
-
-    def to_dict(self) -> dict:
-        """SPEC §10's JSON form."""
-        plans = []
-        for k, (t, cause, plan) in enumerate(self.plans):
-            d = plan.to_dict(include_scenario=False)
-            d.update({"t_s": t, "cause": cause, "replan": k})
-            plans.append(d)
-        return json_ready({
-            "format": MISSION_FORMAT,
-            "scenario": self.scenario.name,
-            "seed": self.seed,
-            "status": self.status,
-            "plans": plans,
-            "events": [e.__dict__ for e in self.events],
-            "uavs": self.uavs,
-            "threats": self.threats,
-            "arrival_spread_s": self.arrival_spread_s,
-            "min_separation_km": self.min_separation_km,
-            "timing": {
-                "simulate_s": self.simulate_s,
-                "replan_s": [e.compute_s for e in self.events if e.kind == "replan"],
-            },
-            "scenario_data": self.scenario.model_dump(mode="json"),
-        })
+    def threats_hit(self, news: Mapping[int, str], remaining: Sequence[np.ndarray],
+                    discs: Sequence[ThreatDisc]) -> list[int]:
+        """The threats of ``news`` (in its order) that one of the ``remaining``
+        trajectories (points along what each flying UAV has still to fly) enters."""
+        return [k for k in news if any(_inside(r, discs[k]).any() for r in remaining)]
 
 
 def _disc(t) -> ThreatDisc:
@@ -187,7 +115,7 @@ def _inside(points: np.ndarray, disc: ThreatDisc) -> np.ndarray:
     return np.hypot(points[..., 0] - disc.x_km, points[..., 1] - disc.y_km) < disc.radius_km
 
 
-def _remaining(uav: _Uav, t: float, step_km: float = 0.1) -> np.ndarray:
+def _remaining(uav: _Flight, t: float, step_km: float = 0.1) -> np.ndarray:
     leg = uav.leg_at(t)
     s0 = float(leg.s_at(t))
     length = leg.trajectory.length_km
@@ -195,7 +123,42 @@ def _remaining(uav: _Uav, t: float, step_km: float = 0.1) -> np.ndarray:
     return leg.trajectory.at(np.linspace(s0, length, n + 1))
 
 
-def _departure(uav: _Uav, t: float, mesh: Mesh) -> tuple[Departure, float]:
+@dataclass(frozen=True, eq=False)
+class _Leg(Leg):
+    """A leg as the mission flies it: also its plan's mesh nodes and waypoints and the
+    heading into its first node, from which a divert node is found."""
+
+    nodes: np.ndarray | None = None
+    waypoints_km: np.ndarray | None = None
+    heading0: int = -1  # heading into nodes[0] (-1 unknown)
+
+
+@dataclass
+class _Flight:
+    """One UAV's state while the mission runs."""
+
+    id: str
+    legs: list[_Leg]
+    track: list[list[float]] = field(default_factory=list)
+    arrival_s: float | None = None
+    aborted: bool = False
+
+    def leg_at(self, t: float) -> _Leg:
+        for leg in reversed(self.legs):
+            if leg.t0_s <= t + 1e-12:
+                return leg
+        return self.legs[0]
+
+    def position(self, t: float) -> np.ndarray:
+        leg = self.leg_at(t)
+        return leg.trajectory.at(leg.s_at(t))
+
+    @property
+    def flying(self) -> bool:
+        return self.arrival_s is None and not self.aborted
+
+
+def _departure(uav: _Flight, t: float, mesh: Mesh) -> tuple[Departure, float]:
     """Where UAV's new plan begins if the team replans at ``t``: (departure, switch time)."""
     leg = uav.leg_at(t)
     traj = leg.trajectory
@@ -232,6 +195,255 @@ def _departure(uav: _Uav, t: float, mesh: Mesh) -> tuple[Departure, float]:
     return Departure(node, heading, tuple(prefix), t_sw), reach_s
 
 
+class _MissionRun:
+    """A mission while it is flown: the world, the UAVs' flights, the timeline, the plans
+    and the pending news, advanced in steps of ``dt_s`` by :meth:`run`."""
+
+    def __init__(self, scenario: Scenario, mesh: Mesh, seed: int, algorithm: str,
+                 planner: Planner | None, policy: ReplanPolicy) -> None:
+        self.scenario = scenario
+        self.mesh = mesh
+        self.seed = seed
+        self.algorithm = algorithm
+        self.planner = planner  # kept between plans (warm start), or None: a fresh one each
+        self.policy = policy
+        self.world = _World(scenario, mesh)
+        self.by_id = {u.id: u for u in scenario.uavs}
+        self.events: list[Event] = []
+        self.plans: list[Replan] = []
+        self.flights: list[_Flight] = []
+        self.pending: dict[int, str] = {}  # threat -> cause ("popup" or "update")
+        self.last_replan_s = -math.inf
+        self.eta_s: float | None = None
+        self.updates = sorted(scenario.threat_updates, key=lambda u: u.at_s)
+        self.n_updates = 0  # updates applied so far
+
+    # -- planning ---------------------------------------------------------------------------
+    def _plan(self, **kwargs) -> TeamPlan:
+        return plan_team(self.scenario, self.mesh, algorithm=self.algorithm,
+                         planner=self.planner, **kwargs)
+
+    def preplan(self) -> None:
+        """Plan from the starts at time 0 and put every UAV on its first leg."""
+        pre = self._plan(seed=self.seed)
+        self.plans.append(Replan(0.0, "preplan", pre))
+        for u in pre.uavs:
+            if u.trajectory is None or not u.speed_mps:
+                start = self.by_id[u.id].start_km
+                state = _Flight(u.id, [_Leg(0.0, smooth_path([start], 1.0), 1.0,
+                                            np.array([self.mesh.node_at(*start)]),
+                                            np.array([start]), -1)])
+                state.aborted = True
+                self.events.append(Event(0.0, EventKind.ABORT, u.id, None, None, None,
+                                         f"no plan at the start: {u.status}"))
+            else:
+                state = _Flight(u.id, [_Leg(u.departure_s, u.trajectory, u.speed_mps,
+                                            u.chosen.nodes, u.chosen.waypoints_km,
+                                            u.start_heading)])
+            self.flights.append(state)
+        self.eta_s = pre.eta_s
+        for state in self.flights:
+            state.track.append([0.0, *map(float, state.position(0.0)),
+                                state.legs[0].speed_mps])
+
+    def replan(self, t: float, cause: str, hit: list[int]) -> None:
+        """The whole team replans at ``t`` from its divert nodes (``hit``: the threats)."""
+        flying = [x for x in self.flights if x.flying]
+        if not flying:
+            return
+        deps = [_departure(x, t, self.mesh) for x in flying]
+        # the plan must be ready before the first UAV reaches its divert node
+        budget = max(min(r for _, r in deps) - t, MIN_REPLAN_S)
+        if self.scenario.planner.time_limit_s is not None:
+            budget = min(budget, self.scenario.planner.time_limit_s)
+        tic = time.perf_counter()
+        plan = self._plan(seed=self.seed + len(self.plans),
+                          uavs=[self.by_id[x.id] for x in flying],
+                          departures=[d for d, _ in deps], time_limit_s=budget)
+        compute = time.perf_counter() - tic
+        self.plans.append(Replan(t, cause, plan))
+        for x, (dep, _), up in zip(flying, deps, plan.uavs, strict=True):
+            if up.trajectory is None or up.speed_mps is None:
+                self.events.append(Event(t, EventKind.REPLAN, x.id, hit[0], None, None,
+                                         f"replanning failed ({up.status}); keeps its old plan"))
+                continue
+            x.legs = [leg for leg in x.legs if leg.t0_s <= t + 1e-12]
+            x.legs.append(_Leg(dep.offset_s, up.trajectory, up.speed_mps, up.chosen.nodes,
+                               up.chosen.waypoints_km, dep.heading))
+        detail = (f"{cause} of threat{'s' if len(hit) > 1 else ''} "
+                  f"{', '.join(map(str, hit))}: team replans, status {plan.status}")
+        inside = [x.id for x in flying if self.mesh.in_threat(*x.position(t))]
+        if inside:
+            detail += f"; {', '.join(inside)} inside a threat, diverted to the first safe node"
+        target_hit = [x.id for x in flying if self.mesh.in_threat(*self.by_id[x.id].target_km)]
+        if target_hit:
+            detail += f"; target of {', '.join(target_hit)} inside a threat"
+        if plan.status == PlanStatus.NO_SIMULTANEOUS_ARRIVAL:
+            detail += "; simultaneous arrival impossible, each UAV arrives as close as it can"
+        if plan.eta_s is not None:
+            self.eta_s = plan.eta_s
+        self.events.append(Event(t, EventKind.REPLAN, None, hit[0], plan.eta_s, compute,
+                                 detail))
+
+    # -- news -------------------------------------------------------------------------------
+    def inform(self, t: float, k: int, kind: EventKind) -> None:
+        """Share threat ``k``'s news with the team; act on it if the policy allows now."""
+        self.world.learn(k, t)
+        d = self.world.discs[k]
+        self.events.append(Event(t, kind, None, k, None, None,
+                                 f"threat {k} at ({d.x_km:g}, {d.y_km:g}) radius "
+                                 f"{d.radius_km:g} km grade {d.grade:g}"))
+        self.pending[k] = "popup" if kind == EventKind.DETECT else "update"
+        if t >= self.policy.due_s(self.last_replan_s):
+            self.act(t)
+
+    def act(self, t: float) -> None:
+        """Replan now if the pending news makes any remaining path enter a threat."""
+        news = dict(self.pending)
+        self.pending.clear()
+        remaining = [_remaining(x, t) for x in self.flights if x.flying]
+        hit = self.policy.threats_hit(news, remaining, self.world.discs)
+        if hit and self.policy.enabled:
+            self.last_replan_s = t
+            self.replan(t, news[hit[0]], hit)
+
+    def _next_news(self, tau: float, t_next: float) -> tuple[float, str, int] | None:
+        """The earliest happening in ``(tau, t_next]``: a threat update, pending news
+        falling due, or a detection (exact, by bisection)."""
+        best: tuple[float, str, int] | None = None
+        if self.n_updates < len(self.updates) and self.updates[self.n_updates].at_s <= t_next:
+            best = (max(self.updates[self.n_updates].at_s, tau), "update", self.n_updates)
+        due = self.policy.due_s(self.last_replan_s)
+        if self.pending and due <= t_next:
+            t_due = max(due, tau)
+            if best is None or t_due < best[0]:
+                best = (t_due, "due", -1)
+        world = self.world
+        for k in range(world.n_known, len(world.discs)):
+            if world.known_since[k] is not None:
+                continue
+            t_det = _detection(self.flights, world.discs[k],
+                               self.scenario.simulation.sensor_range_km,
+                               max(tau, world.appears[k]), t_next)
+            if t_det is not None and (best is None or t_det < best[0]):
+                best = (t_det, "detect", k)
+        return best
+
+    def _apply_update(self, tau: float, k: int) -> None:
+        upd = self.updates[k]
+        self.n_updates += 1
+        old = self.world.discs[upd.threat]
+        self.world.change(upd.threat, tau, ThreatDisc(
+            old.x_km, old.y_km, upd.radius_km or old.radius_km, upd.grade or old.grade))
+        if self.world.known_since[upd.threat] is not None:
+            self.inform(tau, upd.threat, EventKind.UPDATE)
+
+    # -- flight -----------------------------------------------------------------------------
+    def _fly_to(self, t_next: float) -> None:
+        """Record every flying UAV's position at ``t_next``, or its arrival before it."""
+        for x in self.flights:
+            if not x.flying:
+                continue
+            leg = x.legs[-1]
+            if leg.end_s <= t_next + 1e-9 and leg.t0_s <= t_next:
+                x.arrival_s = leg.end_s
+                p = leg.trajectory.at(leg.trajectory.length_km)
+                x.track.append([leg.end_s, float(p[0]), float(p[1]), leg.speed_mps])
+                self.events.append(Event(leg.end_s, EventKind.ARRIVE, x.id, None, self.eta_s,
+                                         None, f"{x.id} at its target"))
+            else:
+                p = x.position(t_next)
+                x.track.append([t_next, float(p[0]), float(p[1]), x.leg_at(t_next).speed_mps])
+
+    def run(self, progress: Callable[[float, float | None], None] | None = None) -> None:
+        """Fly until every UAV has arrived or been aborted."""
+        self.preplan()
+        sim = self.scenario.simulation
+        limit = sim.max_time_s or 3.0 * (self.eta_s or 0.0) + 600.0
+        t = 0.0
+        while any(x.flying for x in self.flights):
+            t_next = t + sim.dt_s
+            tau = t
+            while (news := self._next_news(tau, t_next)) is not None:
+                tau, kind, k = news
+                if kind == "due":
+                    self.act(tau)
+                elif kind == "update":
+                    self._apply_update(tau, k)
+                else:
+                    self.inform(tau, k, EventKind.DETECT)
+            self._fly_to(t_next)
+            t = t_next
+            if progress is not None:
+                progress(t, self.eta_s)
+            if t > limit:
+                for x in self.flights:
+                    if x.flying:
+                        x.aborted = True
+                        self.events.append(Event(t, EventKind.ABORT, x.id, None, self.eta_s,
+                                                 None, f"mission time limit {limit:.0f} s "
+                                                       "reached"))
+        self.events.sort(key=lambda e: e.t_s)
+
+    # -- the result -------------------------------------------------------------------------
+    def _threat_flown(self, track: np.ndarray) -> float:
+        """Eq. 2 along a track, each piece counting the threats as they were at its end."""
+        flown = 0.0
+        if len(track) > 1:
+            t_end = track[1:, 0]
+            for versions in self.world.versions:
+                for v, (t_from, disc) in enumerate(versions):
+                    t_to = versions[v + 1][0] if v + 1 < len(versions) else math.inf
+                    on = (t_end >= t_from - 1e-12) & (t_end < t_to - 1e-12)
+                    if on.any():
+                        cost = segment_threat_cost(track[:-1, 1:3][on], track[1:, 1:3][on],
+                                                   [disc])
+                        flown += float(cost.sum())
+        return flown
+
+    def result(self, elapsed_s: float) -> Mission:
+        flights = []
+        for x in self.flights:
+            track = np.array(x.track)
+            radii = [r for leg in x.legs for r in [leg.trajectory.min_radius_km]
+                     if r is not None]
+            flights.append(Flight(
+                id=x.id,
+                status=FlightStatus.ARRIVED if x.arrival_s is not None else FlightStatus.ABORTED,
+                track=track,
+                arrival_s=x.arrival_s,
+                threat_flown=self._threat_flown(track),
+                min_turn_radius_km=min(radii) if radii else None,
+                legs=tuple(x.legs),
+            ))
+        arrivals = [x.arrival_s for x in self.flights if x.arrival_s is not None]
+        world = self.world
+        threats = []
+        for k, d in enumerate(world.discs):
+            src = self.scenario.all_threats()[k]
+            popup = k >= world.n_known
+            threats.append(ThreatRecord(
+                index=k, center_km=(d.x_km, d.y_km), radius_km=src.radius_km,
+                grade=src.grade, popup=popup,
+                appears_at_s=world.appears[k] if popup else None,
+                detected_s=world.known_since[k] if popup else None,
+                history=tuple(world.history[k]),
+            ))
+        return Mission(
+            scenario=self.scenario,
+            seed=self.seed,
+            plans=tuple(self.plans),
+            events=tuple(self.events),
+            uavs=tuple(flights),
+            threats=tuple(threats),
+            arrival_spread_s=max(arrivals) - min(arrivals) if arrivals else None,
+            min_separation_km=_min_separation(self.flights),
+            simulate_s=elapsed_s,
+            status=MissionStatus.OK if len(arrivals) == len(self.flights)
+            else MissionStatus.ABORTED,
+        )
+
+
 def simulate(
     scenario: Scenario,
     *,
@@ -251,7 +463,8 @@ def simulate(
     seed, algorithm
         Override the scenario's planner settings; replan ``k`` uses ``seed + k``.
     warm_start
-        Keep the colonies' pheromone between plans (OMPL's ``clear_query``).
+        Keep the planner between plans, and so the colonies' pheromone, per UAV (OMPL's
+        ``clear_query``); ``False`` plans each time with a fresh planner.
     replan
         ``False`` flies the pre-plan whatever is detected (a baseline for comparisons).
     progress
@@ -264,170 +477,12 @@ def simulate(
     t_start = time.perf_counter()
     seed = scenario.planner.seed if seed is None else seed
     algorithm = algorithm or scenario.planner.algorithm
-    dt = scenario.simulation.dt_s
-    sensor = scenario.simulation.sensor_range_km
     mesh = Mesh.from_scenario(scenario) if mesh is None else mesh.copy()
-    world = _World(scenario, mesh)
-    by_id = {u.id: u for u in scenario.uavs}
-    colonies = AntColonies.from_planner(scenario.planner, max_min=algorithm != "ant-system")
-    events: list[Event] = []
-
-    pre = plan_team(scenario, mesh, seed=seed, algorithm=algorithm,
-                    colonies=colonies if warm_start else None)
-    plans: list[tuple[float, str, TeamPlan]] = [(0.0, "preplan", pre)]
-    uavs: list[_Uav] = []
-    for u in pre.uavs:
-        if u.trajectory is None or not u.speed_mps:
-            state = _Uav(u.id, [_Leg(0.0, _still(by_id[u.id].start_km), 1.0,
-                                     np.array([mesh.node_at(*by_id[u.id].start_km)]),
-                                     np.array([by_id[u.id].start_km]), -1)])
-            state.aborted = True
-            events.append(Event(0.0, "abort", u.id, None, None, None,
-                                f"no plan at the start: {u.status}"))
-        else:
-            state = _Uav(u.id, [_Leg(u.departure_s, u.trajectory, u.speed_mps,
-                                     u.chosen.nodes, u.chosen.waypoints_km, u.start_heading)])
-        uavs.append(state)
-    eta = pre.eta_s
-    limit = scenario.simulation.max_time_s or 3.0 * (eta or 0.0) + 600.0
-
-    for state in uavs:
-        state.track.append([0.0, *map(float, state.position(0.0)), state.legs[0].speed_mps])
-
-    def team_replan(t: float, cause: str, hit: list[int]) -> None:
-        nonlocal eta
-        flying = [x for x in uavs if x.flying]
-        if not flying:
-            return
-        deps = [_departure(x, t, mesh) for x in flying]
-        # the plan must be ready before the first UAV reaches its divert node
-        budget = max(min(r for _, r in deps) - t, MIN_REPLAN_S)
-        if scenario.planner.time_limit_s is not None:
-            budget = min(budget, scenario.planner.time_limit_s)
-        tic = time.perf_counter()
-        plan = plan_team(
-            scenario, mesh, seed=seed + len(plans), algorithm=algorithm,
-            uavs=[by_id[x.id] for x in flying], departures=[d for d, _ in deps],
-            colonies=colonies if warm_start else None, time_limit_s=budget,
-        )
-        compute = time.perf_counter() - tic
-        plans.append((t, cause, plan))
-        for x, (dep, _), up in zip(flying, deps, plan.uavs, strict=True):
-            if up.trajectory is None or up.speed_mps is None:
-                events.append(Event(t, "replan", x.id, hit[0], None, None,
-                                    f"replanning failed ({up.status}); keeps its old plan"))
-                continue
-            x.legs = [leg for leg in x.legs if leg.t0_s <= t + 1e-12]
-            x.legs.append(_Leg(dep.offset_s, up.trajectory, up.speed_mps, up.chosen.nodes,
-                               up.chosen.waypoints_km, dep.heading))
-        detail = (f"{cause} of threat{'s' if len(hit) > 1 else ''} "
-                  f"{', '.join(map(str, hit))}: team replans, status {plan.status}")
-        inside = [x.id for x in flying if mesh.in_threat(*x.position(t))]
-        if inside:
-            detail += f"; {', '.join(inside)} inside a threat, diverted to the first safe node"
-        target_hit = [x.id for x in flying if mesh.in_threat(*by_id[x.id].target_km)]
-        if target_hit:
-            detail += f"; target of {', '.join(target_hit)} inside a threat"
-        if plan.status == "no_simultaneous_arrival":
-            detail += "; simultaneous arrival impossible, each UAV arrives as close as it can"
-        if plan.eta_s is not None:
-            eta = plan.eta_s
-        events.append(Event(t, "replan", None, hit[0], plan.eta_s, compute, detail))
-
-    def inform(t: float, k: int, kind: str) -> None:
-        """Share threat ``k``'s news with the team; replan if a remaining path is hit."""
-        world.learn(k, t)
-        d = world.discs[k]
-        events.append(Event(t, kind, None, k, None, None,
-                            f"threat {k} at ({d.x_km:g}, {d.y_km:g}) radius {d.radius_km:g} km "
-                            f"grade {d.grade:g}"))
-        pending[k] = "popup" if kind == "detect" else "update"
-        if t >= last_replan + interval:
-            act(t)
-
-    def act(t: float) -> None:
-        """Replan now if the pending news makes any remaining path enter a threat."""
-        news = dict(pending)
-        pending.clear()
-        hit = [k for k in news
-               if any(x.flying and _inside(_remaining(x, t), world.discs[k]).any()
-                      for x in uavs)]
-        if hit and replan:
-            nonlocal last_replan
-            last_replan = t
-            team_replan(t, news[hit[0]], hit)
-
-    pending: dict[int, str] = {}
-    interval = scenario.simulation.replan_interval_s
-    last_replan = -math.inf
-
-    updates = sorted(scenario.threat_updates, key=lambda u: u.at_s)
-    n_upd = 0
-    t = 0.0
-    while any(x.flying for x in uavs):
-        t_next = t + dt
-        tau = t
-        while True:
-            # the earliest event in (tau, t_next]: a threat update or a detection
-            best: tuple[float, str, int] | None = None
-            if n_upd < len(updates) and updates[n_upd].at_s <= t_next:
-                best = (max(updates[n_upd].at_s, tau), "update", n_upd)
-            if pending and last_replan + interval <= t_next:
-                t_due = max(last_replan + interval, tau)
-                if best is None or t_due < best[0]:
-                    best = (t_due, "due", -1)
-            for k in range(world.n_known, len(world.discs)):
-                if world.known_since[k] is not None:
-                    continue
-                t_det = _detection(uavs, world.discs[k], sensor, max(tau, world.appears[k]),
-                                   t_next)
-                if t_det is not None and (best is None or t_det < best[0]):
-                    best = (t_det, "detect", k)
-            if best is None:
-                break
-            tau, kind, k = best
-            if kind == "due":
-                act(tau)
-            elif kind == "update":
-                upd = updates[k]
-                n_upd += 1
-                old = world.discs[upd.threat]
-                world.change(upd.threat, tau, ThreatDisc(
-                    old.x_km, old.y_km, upd.radius_km or old.radius_km, upd.grade or old.grade))
-                if world.known_since[upd.threat] is not None:
-                    inform(tau, upd.threat, "update")
-            else:
-                inform(tau, k, "detect")
-        for x in uavs:
-            if not x.flying:
-                continue
-            leg = x.legs[-1]
-            if leg.end_s <= t_next + 1e-9 and leg.t0_s <= t_next:
-                x.arrival_s = leg.end_s
-                p = leg.trajectory.at(leg.trajectory.length_km)
-                x.track.append([leg.end_s, float(p[0]), float(p[1]), leg.speed_mps])
-                events.append(Event(leg.end_s, "arrive", x.id, None, eta, None,
-                                    f"{x.id} at its target"))
-            else:
-                p = x.position(t_next)
-                x.track.append([t_next, float(p[0]), float(p[1]), x.leg_at(t_next).speed_mps])
-        t = t_next
-        if progress is not None:
-            progress(t, eta)
-        if t > limit:
-            for x in uavs:
-                if x.flying:
-                    x.aborted = True
-                    events.append(Event(t, "abort", x.id, None, eta, None,
-                                        f"mission time limit {limit:.0f} s reached"))
-    events.sort(key=lambda e: e.t_s)
-    return _wrap(scenario, seed, plans, events, uavs, world, time.perf_counter() - t_start, dt)
-
-
-def _still(point) -> Trajectory:
-    from .smoothing import smooth_path
-
-    return smooth_path([point], 1.0)
+    planner = make_planner(algorithm, scenario.planner) if warm_start else None
+    run = _MissionRun(scenario, mesh, seed, algorithm, planner,
+                      ReplanPolicy.of(scenario.simulation, enabled=replan))
+    run.run(progress)
+    return run.result(time.perf_counter() - t_start)
 
 
 def _detection(uavs, disc: ThreatDisc, sensor: float, t0: float, t1: float) -> float | None:
@@ -458,48 +513,6 @@ def _detection(uavs, disc: ThreatDisc, sensor: float, t0: float, t1: float) -> f
             continue
         first = t_hit if first is None else min(first, t_hit)
     return first
-
-
-def _wrap(scenario, seed, plans, events, uavs, world, elapsed, dt) -> Mission:
-    out = []
-    for x in uavs:
-        tr = np.array(x.track)
-        flown = 0.0
-        if len(tr) > 1:
-            # each piece of track counts the threats as they were at its end
-            t_end = tr[1:, 0]
-            for versions in world.versions:
-                for v, (t_from, disc) in enumerate(versions):
-                    t_to = versions[v + 1][0] if v + 1 < len(versions) else math.inf
-                    on = (t_end >= t_from - 1e-12) & (t_end < t_to - 1e-12)
-                    if on.any():
-                        cost = segment_threat_cost(tr[:-1, 1:3][on], tr[1:, 1:3][on], [disc])
-                        flown += float(cost.sum())
-        radii = [r for leg in x.legs
-                 for r in [leg.trajectory.min_radius_km] if r is not None]
-        out.append({
-            "id": x.id,
-            "status": "arrived" if x.arrival_s is not None else "aborted",
-            "track": tr.tolist(),
-            "arrival_s": x.arrival_s,
-            "threat_flown": flown,
-            "min_turn_radius_km": min(radii) if radii else None,
-        })
-    arrivals = [x.arrival_s for x in uavs if x.arrival_s is not None]
-    spread = max(arrivals) - min(arrivals) if arrivals else None
-    threats = []
-    for k, d in enumerate(world.discs):
-        src = scenario.all_threats()[k]
-        threats.append({
-            "index": k, "center_km": [d.x_km, d.y_km], "radius_km": src.radius_km,
-            "grade": src.grade, "popup": k >= world.n_known,
-            "appears_at_s": world.appears[k] if k >= world.n_known else None,
-            "detected_s": world.known_since[k] if k >= world.n_known else None,
-            "history": world.history[k],
-        })
-    status = "ok" if all(x.arrival_s is not None for x in uavs) else "aborted"
-    return Mission(scenario, seed, plans, events, out, threats, spread,
-                   _min_separation(uavs), elapsed, status, {x.id: x for x in uavs})
 
 
 def _min_separation(uavs) -> float | None:

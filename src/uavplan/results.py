@@ -6,15 +6,22 @@ import json
 import os
 import re
 import secrets
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
+from .costing import eq3
 from .smoothing import Trajectory
+from .statuses import EventKind, FlightStatus, MissionStatus, PlannerStatus, PlanStatus
 
-__all__ = ["Candidate", "UavPlan", "TeamPlan", "write_json", "json_ready", "SAMPLE_KM",
-           "RESULT_FORMAT", "MISSION_FORMAT"]
+if TYPE_CHECKING:
+    from .scenario import Scenario
+
+__all__ = ["Candidate", "UavPlan", "TeamPlan", "Event", "Leg", "Flight", "ThreatRecord",
+           "Replan", "Mission", "write_json", "json_ready", "SAMPLE_KM", "RESULT_FORMAT",
+           "MISSION_FORMAT"]
 
 #: The ``format`` field of result.json and mission.json.
 RESULT_FORMAT = "uavplan-result/1"
@@ -51,15 +58,15 @@ class Candidate:
 class UavPlan:
     """The plan of one UAV.
 
-    ``status`` is ``"ok"``, ``"hold"`` (flies holding loops first), ``"timeout"``
-    (planning hit its deadline; best path so far), ``"no_simultaneous_arrival"`` or
-    ``"infeasible"`` (no path to the target). ``departure_s`` is the mission time at which
+    ``status`` is ``OK``, ``HOLD`` (flies holding loops first), ``TIMEOUT`` (planning hit
+    its deadline; best path so far), ``NO_SIMULTANEOUS_ARRIVAL`` or ``INFEASIBLE`` (no path
+    to the target). ``departure_s`` is the mission time at which
     the UAV starts this plan; ``speed_mps * (arrival_s - departure_s)`` is the flown
     (smoothed, holding loops included) length.
     """
 
     id: str
-    status: str
+    status: PlanStatus
     chosen: Candidate | None
     candidates: tuple[Candidate, ...]
     speed_mps: float | None
@@ -92,7 +99,7 @@ class UavPlan:
             "speed_range_mps": list(self.speed_range_mps),
             "arrival_s": self.arrival_s,
             "cost": {
-                "total": threat_weight * c.threat + (1 - threat_weight) * c.fuel,
+                "total": eq3(c.threat, c.fuel, threat_weight),
                 "threat": c.threat,
                 "fuel": c.fuel,
             } if c else None,
@@ -119,7 +126,7 @@ class TeamPlan:
     scenario: str
     planner: str
     seed: int
-    status: str
+    status: PlanStatus
     eta_s: float | None
     uavs: tuple[UavPlan, ...]
     shared_nodes: int
@@ -132,7 +139,7 @@ class TeamPlan:
     threat_weight: float
     notes: list[str] = field(default_factory=list)
     scenario_data: dict | None = None  # the validated scenario, for plots and exports
-    planner_status: str = "approximate"  # OMPL-like: exact | approximate | timeout
+    planner_status: PlannerStatus = PlannerStatus.APPROXIMATE
 
     def uav(self, uav_id: str) -> UavPlan:
         return next(u for u in self.uavs if u.id == uav_id)
@@ -163,6 +170,144 @@ class TeamPlan:
         })
 
 
+@dataclass(frozen=True)
+class Event:
+    """One line of the mission timeline (SPEC §10)."""
+
+    t_s: float
+    kind: EventKind
+    uav: str | None = None
+    threat: int | None = None
+    eta_s: float | None = None
+    compute_s: float | None = None
+    detail: str = ""
+
+
+@dataclass(frozen=True, eq=False)
+class Leg:
+    """A stretch of flight: ``trajectory`` from arc length 0 at ``t0_s``, at ``speed_mps``."""
+
+    t0_s: float
+    trajectory: Trajectory
+    speed_mps: float
+
+    def s_at(self, t_s):
+        """The arc length (km) flown at mission time ``t_s``."""
+        return self.speed_mps * (np.asarray(t_s, dtype=float) - self.t0_s) / 1000.0
+
+    @property
+    def end_s(self) -> float:
+        """When the leg's trajectory ends."""
+        return self.t0_s + self.trajectory.length_km * 1000.0 / self.speed_mps
+
+
+@dataclass(frozen=True, eq=False)
+class Flight:
+    """What one UAV flew in a mission: its track every ``dt_s`` (``[t_s, x_km, y_km,
+    speed_mps]`` rows), how it ended, the threat cost flown, and the legs it flew (each
+    replan starts a new one), from which :meth:`position` is exact."""
+
+    id: str
+    status: FlightStatus
+    track: np.ndarray
+    arrival_s: float | None
+    threat_flown: float
+    min_turn_radius_km: float | None
+    legs: tuple[Leg, ...]
+
+    def position(self, t_s: float) -> np.ndarray:
+        """Where the UAV was at mission time ``t_s`` (km)."""
+        leg = next((g for g in reversed(self.legs) if g.t0_s <= t_s + 1e-12), self.legs[0])
+        return leg.trajectory.at(leg.s_at(t_s))
+
+    def to_dict(self) -> dict:
+        return {
+            "id": self.id,
+            "status": self.status,
+            "track": self.track.tolist(),
+            "arrival_s": self.arrival_s,
+            "threat_flown": self.threat_flown,
+            "min_turn_radius_km": self.min_turn_radius_km,
+        }
+
+
+@dataclass(frozen=True)
+class ThreatRecord:
+    """A threat as the mission met it: where it ended up (``center_km``), its radius and
+    grade as the scenario gives them, when a pop-up appeared and was detected, and its
+    changes (``history``: ``{t_s, radius_km, grade}`` each)."""
+
+    index: int
+    center_km: tuple[float, float]
+    radius_km: float
+    grade: float
+    popup: bool
+    appears_at_s: float | None
+    detected_s: float | None
+    history: tuple[dict, ...] = ()
+
+
+class Replan(NamedTuple):
+    """A plan of a mission: when it was made, why (``preplan``, ``popup``, ``update``)."""
+
+    t_s: float
+    cause: str
+    plan: TeamPlan
+
+
+@dataclass(frozen=True, eq=False)
+class Mission:
+    """A simulated mission: the plans, the timeline and what each UAV flew."""
+
+    scenario: Scenario
+    seed: int
+    plans: tuple[Replan, ...]  # the pre-plan first
+    events: tuple[Event, ...]
+    uavs: tuple[Flight, ...]
+    threats: tuple[ThreatRecord, ...]
+    arrival_spread_s: float | None
+    min_separation_km: float | None
+    simulate_s: float
+    status: MissionStatus
+
+    @property
+    def replans(self) -> int:
+        return len(self.plans) - 1
+
+    def flight(self, uav_id: str) -> Flight:
+        return next(u for u in self.uavs if u.id == uav_id)
+
+    def position(self, uav_id: str, t_s: float) -> np.ndarray:
+        """Where a UAV was at mission time ``t_s`` (km), from its flown trajectories."""
+        return self.flight(uav_id).position(t_s)
+
+    def to_dict(self) -> dict:
+        """SPEC §10's JSON form."""
+        plans = []
+        for k, (t, cause, plan) in enumerate(self.plans):
+            d = plan.to_dict(include_scenario=False)
+            d.update({"t_s": t, "cause": cause, "replan": k})
+            plans.append(d)
+        return json_ready({
+            "format": MISSION_FORMAT,
+            "scenario": self.scenario.name,
+            "seed": self.seed,
+            "status": self.status,
+            "plans": plans,
+            "events": [asdict(e) for e in self.events],
+            "uavs": [u.to_dict() for u in self.uavs],
+            "threats": [{**asdict(t), "center_km": list(t.center_km),
+                         "history": list(t.history)} for t in self.threats],
+            "arrival_spread_s": self.arrival_spread_s,
+            "min_separation_km": self.min_separation_km,
+            "timing": {
+                "simulate_s": self.simulate_s,
+                "replan_s": [e.compute_s for e in self.events if e.kind == EventKind.REPLAN],
+            },
+            "scenario_data": self.scenario.model_dump(mode="json"),
+        })
+
+
 def json_ready(obj):
     """Plain JSON data: numpy scalars become Python ones, non-finite floats ``None``."""
     if isinstance(obj, dict):
@@ -176,6 +321,8 @@ def json_ready(obj):
     if isinstance(obj, float | np.floating):
         f = float(obj)
         return f if np.isfinite(f) else None
+    if isinstance(obj, str):
+        return str(obj)  # a status enum becomes its plain value
     return obj
 
 

@@ -18,6 +18,8 @@ from pydantic import (
     model_validator,
 )
 
+from .planners import PLANNER_NAMES
+
 __all__ = [
     "ScenarioError",
     "InputModel",
@@ -156,7 +158,7 @@ class Uav(InputModel):
         return self
 
 
-Algorithm = Literal["aco", "exact", "prioritized", "ant-system"]
+Algorithm = Literal[PLANNER_NAMES]
 
 
 class Planner(InputModel):

@@ -455,15 +455,15 @@ def _mission_outcome(scenario: Scenario, mesh: Mesh) -> dict:
     from .mission import simulate
 
     mission = simulate(scenario, mesh=mesh)
-    arrivals = [u["arrival_s"] for u in mission.uavs if u["arrival_s"] is not None]
+    arrivals = [u.arrival_s for u in mission.uavs if u.arrival_s is not None]
     all_arrived = len(arrivals) == len(mission.uavs)
     return {
-        **_plan_outcome(mission.plans[0][2]),
+        **_plan_outcome(mission.plans[0].plan),
         "status": mission.status, "success": mission.status == "ok",
         "eta_feasible": all_arrived and mission.arrival_spread_s <= SIMULTANEOUS_S,
         "min_separation_km": mission.min_separation_km, "replans": mission.replans,
         "arrival_s": max(arrivals, default=None), "arrival_spread_s": mission.arrival_spread_s,
-        "threat_flown": sum(u["threat_flown"] for u in mission.uavs), "arrived": len(arrivals),
+        "threat_flown": sum(u.threat_flown for u in mission.uavs), "arrived": len(arrivals),
         "replan_s": sum(e.compute_s or 0.0 for e in mission.events if e.kind == "replan"),
     }
 

@@ -1,12 +1,10 @@
-"""Numba kernels of the planners: ant walk, pheromone update, candidates, reverse Dijkstra.
+"""Numba kernels of the ant colonies: the ant walk, the pheromone update and the candidates.
 
 They take only arrays and scalars. Each has a slow, obvious twin in ``tests/naive.py``
 that must agree with it exactly on the same inputs and random draws.
 
-Conventions: node ``n`` has mesh coordinates ``(n % nx, n // nx)``; direction ``d`` is
-one of 8 headings counter-clockwise from east; ``neighbor[n, d]`` is -1 off the mesh;
-``cost[n, d]`` is ``inf`` where there is no edge. A heading of -1 means "no heading yet"
-(the first move is free). ``turn`` is the largest heading change in 45-degree steps.
+The conventions are the mesh's (see :mod:`uavplan._search`); a heading of -1 means "no
+heading yet" (the first move is free).
 """
 
 from __future__ import annotations
@@ -16,6 +14,8 @@ from numba import njit, prange, types
 from numba.core import cgutils
 from numba.extending import intrinsic
 
+from ..mesh import allowed_turn, step_dir
+
 HEUR_PAPER = 0
 HEUR_COST_TO_GO = 1
 
@@ -23,9 +23,6 @@ RULE_BELOW_MEAN = 0
 RULE_ITERATION_BEST = 1
 RULE_GLOBAL_BEST = 2
 RULE_ALL = 3
-
-# direction of a step (dx, dy), indexed by (dy + 1) * 3 + (dx + 1); 8 marks "no step"
-DIR_OF = np.array([5, 6, 7, 4, 8, 0, 3, 2, 1], dtype=np.int64)
 
 
 @njit(cache=True, inline="always")
@@ -39,21 +36,6 @@ def _pow(x, a):
     if a == 0.0:
         return 1.0
     return x**a
-
-
-@njit(cache=True, inline="always")
-def _turn_ok(d_from, d_to, turn):
-    if d_from < 0:
-        return True
-    diff = (d_to - d_from) % 8
-    return min(diff, 8 - diff) <= turn
-
-
-@njit(cache=True, inline="always")
-def _step_dir(a, b, nx):
-    dx = b % nx - a % nx
-    dy = b // nx - a // nx
-    return DIR_OF[(dy + 1) * 3 + dx + 1]
 
 
 # -- work sharing between the lanes of a parallel section -------------------------------------
@@ -140,18 +122,49 @@ def uniform(key, k):
     return np.float64(z >> np.uint64(11)) * (1.0 / 9007199254740992.0)
 
 
+# -- the colonies' arguments -------------------------------------------------------------------
+#
+# The kernels take their arrays and scalars in tuples, one per role:
+#   graph     = (neighbor, cost, nx, spacing_km)           the mesh
+#   team      = (starts, heads, targets, turn)             the query: per colony, and the turn rule
+#   steer     = (heuristic, ctg, ctg_slot, eps, alpha, beta)  how an ant weighs a move (Eq. 11)
+#   pheromone = (tau_e, tau_p, point_total)                edge and point pheromone, and the
+#                                                          point pheromone summed over colonies
+#   rules     = (rho, q, tau_min, tau_max, rule, clamp)    the update (Eqs. 12-18)
+#   walks     = (visited, paths, lens, costs)              this iteration's ants
+#   found     = (cand_paths, cand_lens, cand_costs, dead, convergence)  what the colonies keep
+#   batch     = (seeds, it0, a0, a1, update)               which iterations and ants to run
+
+
 @njit(cache=True)
-def _walk_ant(c, a, neighbor, cost, nx, spacing, start, hd, target, heuristic, ctg, slot, eps,
-              tau_e, tau_p, point_total, n_uav, alpha, beta, turn, seed, seen, stamp, paths,
-              lens, costs, w, opt, val):
-    """Ant ``a`` of colony ``c`` (see :func:`walk_colonies`); ``seen`` is its lane's row of
-    visit stamps, ``w``, ``opt``, ``val`` scratch arrays of 8."""
+def _walk_ant(c, a, graph, team, steer, pheromone, seed, seen, stamp, walks, w, opt, val):
+    """Ant ``a`` of colony ``c`` walks from its colony's start (Eq. 11).
+
+    It draws its ``k``-th move from ``uniform(ant_key(seed, c, a), k)`` in [0, 1): the first
+    allowed move whose cumulative weight ``tau^alpha * eta^beta`` exceeds the draw times the
+    total, so the walk does not depend on the lane that runs it. It walks at most
+    ``paths.shape[2] - 1`` moves and writes ``paths[c, a]`` (nodes), ``lens[c, a]`` (nodes
+    walked) and ``costs[c, a]`` (path cost, ``inf`` for a dead ant: one with no allowed
+    move or out of steps). Eq. 10's coupling divides by ``point_total[u] - tau_p[c, u]``,
+    the other colonies' point pheromone on ``u`` (``point_total`` is the sum over all
+    colonies, taken before the iteration). ``seen`` is its lane's row of visit stamps,
+    ``w``, ``opt``, ``val`` scratch arrays of 8.
+    """
+    neighbor, cost, nx, spacing = graph
+    starts, heads, targets, turn = team
+    heuristic, ctg, ctg_slot, eps, alpha, beta = steer
+    tau_e, tau_p, point_total = pheromone
+    paths, lens, costs = walks[1], walks[2], walks[3]
+    n_uav = starts.shape[0]
+    slot = ctg_slot[c]
+    target = targets[c]
+    hd = heads[c]
     max_steps = paths.shape[2] - 1
     coupled = n_uav > 1
     key = ant_key(seed, c, a)
     tx = (target % nx) * spacing
     ty = (target // nx) * spacing
-    s = start
+    s = starts[c]
     seen[s] = stamp
     paths[c, a, 0] = s
     total_cost = 0.0
@@ -165,7 +178,7 @@ def _walk_ant(c, a, neighbor, cost, nx, spacing, start, hd, target, heuristic, c
         best = np.inf
         for d in range(8):
             u = neighbor[s, d]
-            if u < 0 or seen[u] == stamp or not _turn_ok(hd, d, turn):
+            if u < 0 or seen[u] == stamp or not allowed_turn(hd, d, turn):
                 continue
             if heuristic == HEUR_COST_TO_GO:
                 v = cost[s, d] + ctg[slot, u, d]
@@ -213,13 +226,13 @@ def _walk_ant(c, a, neighbor, cost, nx, spacing, start, hd, target, heuristic, c
 
 
 @njit(cache=True)
-def _walk_lane(lane, neighbor, cost, nx, spacing, starts, heads, targets, heuristic, ctg,
-               ctg_slot, eps, tau_e, tau_p, point_total, n_uav, alpha, beta, turn, seed,
-               visited, stamp0, paths, lens, costs, a0, a1, claims):
+def _walk_lane(lane, graph, team, steer, pheromone, seed, walks, stamp0, a0, a1, claims):
     """Lane ``lane``'s walks among ants ``a0 .. a1 - 1`` of every colony: the (colony, ant)
     pairs are split into one contiguous run per lane, so that a lane reads the pheromone of
     few colonies and its share of it stays in its core's cache; a lane done with its run
-    walks the ants still left in the others' (see :func:`_next_claim`)."""
+    walks the ants still left in the others' (see :func:`_next_claim`). Ant ``a`` of colony
+    ``c`` stamps its visits with ``stamp0 + c * n_ants + a + 1`` in ``visited[lane]``."""
+    visited, paths = walks[0], walks[1]
     n_lanes = visited.shape[0]
     n_ant = paths.shape[1]
     per = a1 - a0
@@ -231,37 +244,9 @@ def _walk_lane(lane, neighbor, cost, nx, spacing, starts, heads, targets, heuris
     while i >= 0:
         c = i // per
         a = a0 + i % per
-        _walk_ant(c, a, neighbor, cost, nx, spacing, starts[c], heads[c], targets[c],
-                  heuristic, ctg, ctg_slot[c], eps, tau_e, tau_p, point_total, n_uav, alpha,
-                  beta, turn, seed, visited[lane], stamp0 + c * n_ant + a + 1, paths, lens,
-                  costs, w, opt, val)
+        _walk_ant(c, a, graph, team, steer, pheromone, seed, visited[lane],
+                  stamp0 + c * n_ant + a + 1, walks, w, opt, val)
         i, k = _next_claim(claims, lane, k, n_lanes, n_all)
-
-
-@njit(cache=True, parallel=True)
-def walk_colonies(neighbor, cost, nx, spacing, starts, heads, targets, heuristic, ctg,
-                  ctg_slot, eps, tau_e, tau_p, point_total, n_uav, alpha, beta, turn, seed,
-                  visited, stamp0, paths, lens, costs):
-    """One iteration of every colony's ants (Eq. 11), spread over ``visited.shape[0]`` lanes.
-
-    Ant ``a`` of colony ``c`` draws its ``k``-th move from ``uniform(ant_key(seed, c, a),
-    k)`` in [0, 1): the first allowed move whose cumulative weight ``tau^alpha * eta^beta``
-    exceeds the draw times the total, so the walks do not depend on the lanes. An ant walks
-    at most ``paths.shape[2] - 1`` moves. Writes ``paths[c, a]`` (nodes), ``lens[c, a]``
-    (nodes walked) and ``costs[c, a]`` (path cost, ``inf`` for a dead ant: one with no
-    allowed move or out of steps). ``visited[lane]`` holds the visit stamps of the lane's
-    ants; ant ``a`` of colony ``c`` uses ``stamp0 + c * n_ants + a + 1``, so ``stamp0``
-    must grow by ``n_colonies * n_ants`` per call. Eq. 10's coupling divides by
-    ``point_total[u] - tau_p[c, u]``, the other colonies' point pheromone on ``u``
-    (``point_total`` is the sum over all colonies, taken before the iteration).
-    """
-    n_lanes = visited.shape[0]
-    claims = _new_claims(n_lanes)
-    _reset_claims(claims, n_lanes, paths.shape[0] * paths.shape[1])
-    for lane in prange(n_lanes):
-        _walk_lane(lane, neighbor, cost, nx, spacing, starts, heads, targets, heuristic, ctg,
-                   ctg_slot, eps, tau_e, tau_p, point_total, n_uav, alpha, beta, turn, seed,
-                   visited, stamp0, paths, lens, costs, 0, paths.shape[1], claims)
 
 
 @njit(cache=True)
@@ -331,7 +316,7 @@ def _update_run(s, e, tau_e, tau_p, paths, lens, amounts, cand_paths, cand_lens,
                 if lo <= u < hi:
                     tp[u - lo] += amt
                     if k + 1 < n:
-                        te[8 * (u - lo) + _step_dir(u, path[k + 1], nx)] += amt
+                        te[8 * (u - lo) + step_dir(u, path[k + 1], nx)] += amt
         if clamp:
             for i in range(te.shape[0]):
                 te[i] = min(max(te[i], tmin), tmax)
@@ -340,20 +325,25 @@ def _update_run(s, e, tau_e, tau_p, paths, lens, amounts, cand_paths, cand_lens,
 
 
 @njit(cache=True, parallel=True)
-def update_pheromone(tau_e, tau_p, paths, lens, costs, cand_paths, cand_lens, cand_costs, nx,
-                     rho, q, tau_min, tau_max, rule, clamp, n_lanes):
+def update_pheromone(pheromone, rules, walks, found, nx):
     """Evaporate, deposit ``Q / J_k`` on edges and nodes (Eqs. 12-17), clamp (Eq. 18).
 
     ``rule``: below-mean (the paper's rule 1: every living ant whose cost is at most its
     colony's mean), iteration-best, global-best (the colony's best candidate so far) or
     all ants (Ant System). Dead ants never deposit. ``clamp`` applies the Max-Min bounds.
-    The (colony, node) pairs are split into ``n_lanes`` runs updated in parallel, as
-    :func:`walk_colonies` splits the (colony, ant) pairs, so that a lane updates the
+    The (colony, node) pairs are split into one run per lane (``visited.shape[0]``) updated
+    in parallel, as the walks split the (colony, ant) pairs, so that a lane updates the
     pheromone it has just read. A run is updated block by block, a block one colony (or,
     with fewer colonies than lanes, a piece of one: a block that splits a colony goes
     through its deposits again), and a lane done with its run takes the blocks left in the
-    others'. The result depends neither on ``n_lanes`` nor on which lane updates a block.
+    others'. The result depends neither on the lanes nor on which lane updates a block.
+    ``point_total`` is not summed again here (see :func:`colony_iterations`).
     """
+    tau_e, tau_p = pheromone[0], pheromone[1]
+    rho, q, tau_min, tau_max, rule, clamp = rules
+    visited, paths, lens, costs = walks
+    cand_paths, cand_lens, cand_costs = found[0], found[1], found[2]
+    n_lanes = visited.shape[0]
     amounts = _deposit_amounts(costs, cand_costs, q, rule)
     keep = np.float32(1.0 - rho)
     pairs = tau_p.shape[0] * tau_p.shape[1]
@@ -371,7 +361,11 @@ def update_pheromone(tau_e, tau_p, paths, lens, costs, cand_paths, cand_lens, ca
 
 @njit(cache=True)
 def _keep_one(c, paths, lens, costs, cand_paths, cand_lens, cand_costs, a0, a1):
-    """Colony ``c``'s candidate merge of ants ``a0 .. a1 - 1`` (see :func:`keep_candidates`)."""
+    """Merge ants ``a0 .. a1 - 1`` of colony ``c`` into its cheapest distinct paths.
+
+    Candidates stay sorted by cost; an ant's path enters when it is cheaper than the
+    worst kept one and not already kept; equal costs keep their arrival order.
+    """
     n_keep = cand_costs.shape[1]
     for a in range(a0, a1):
         j = costs[c, a]
@@ -403,17 +397,6 @@ def _keep_one(c, paths, lens, costs, cand_paths, cand_lens, cand_costs, a0, a1):
 
 
 @njit(cache=True, parallel=True)
-def keep_candidates(paths, lens, costs, cand_paths, cand_lens, cand_costs):
-    """Merge this iteration's living ants into each colony's cheapest distinct paths.
-
-    Candidates stay sorted by cost; an ant's path enters when it is cheaper than the
-    worst kept one and not already kept; equal costs keep their arrival order.
-    """
-    for c in prange(costs.shape[0]):
-        _keep_one(c, paths, lens, costs, cand_paths, cand_lens, cand_costs, 0, costs.shape[1])
-
-
-@njit(cache=True, parallel=True)
 def fill(tau_e, tau_p, value):
     """Set every pheromone to ``value``, colonies in parallel (so are the first touches of
     freshly allocated pages)."""
@@ -424,25 +407,28 @@ def fill(tau_e, tau_p, value):
 
 
 @njit(cache=True, parallel=True)
-def colony_iterations(neighbor, cost, nx, spacing, starts, heads, targets, heuristic, ctg,
-                      ctg_slot, eps, tau_e, tau_p, point_total, n_uav, alpha, beta, turn, seeds,
-                      it0, visited, paths, lens, costs, cand_paths, cand_lens, cand_costs,
-                      dead, convergence, rho, q, tau_min, tau_max, rule, clamp, a0, a1,
-                      update):
+def colony_iterations(graph, team, steer, pheromone, rules, walks, found, batch):
     """Iterations ``it0 .. it0 + len(seeds) - 1`` of the colonies, iteration ``it0 + i``
-    drawing from ``seeds[i]``: :func:`walk_colonies` and :func:`keep_candidates` for ants
-    ``a0 .. a1 - 1``, each colony's dead ants added to ``dead`` and its cheapest candidate
-    cost written to ``convergence[it0 + i]``, and, with ``update``,
-    :func:`update_pheromone` over all ants with ``point_total`` summed again for the next
+    drawing from ``seeds[i]`` (the tuples are described at the top of this section).
+
+    For ants ``a0 .. a1 - 1`` of every colony: the walks (:func:`_walk_ant`), then each
+    colony's candidates merged (:func:`_keep_one`), its dead ants added to ``dead`` and its
+    cheapest candidate cost written to ``convergence[it0 + i]``; and, with ``update``,
+    :func:`update_pheromone` over all ants, with ``point_total`` summed again for the next
     iteration. Iteration ``it`` stamps its visits from ``it * n_colonies * n_ants``.
 
     Three parallel sections per iteration, each over the lanes (``visited.shape[0]``):
-    the walks, the update (see :func:`update_pheromone`) and the sum; the candidates are
-    kept between the first two, serially. The walks read the pheromone of the previous
-    iteration only, so the ants run independently. Walking an iteration's ants in several
-    calls (``update`` on the last) gives the same result as one call, and so does running
-    the iterations one call at a time; the caller may stop between calls.
+    the walks, the update and the sum; the candidates are kept between the first two,
+    serially. The walks read the pheromone of the previous iteration only, so the ants run
+    independently. Walking an iteration's ants in several calls (``update`` on the last)
+    gives the same result as one call, and so does running the iterations one call at a
+    time; the caller may stop between calls.
     """
+    tau_p, point_total = pheromone[1], pheromone[2]
+    visited, paths, lens, costs = walks
+    cand_paths, cand_lens, cand_costs, dead, convergence = found
+    seeds, it0, a0, a1, update = batch
+    nx = graph[2]
     n_col, n_ant = costs.shape
     n = tau_p.shape[1]
     n_lanes = visited.shape[0]
@@ -451,10 +437,8 @@ def colony_iterations(neighbor, cost, nx, spacing, starts, heads, targets, heuri
         it = it0 + i
         _reset_claims(claims, n_lanes, n_col * (a1 - a0))
         for lane in prange(n_lanes):
-            _walk_lane(lane, neighbor, cost, nx, spacing, starts, heads, targets, heuristic,
-                       ctg, ctg_slot, eps, tau_e, tau_p, point_total, n_uav, alpha, beta, turn,
-                       seeds[i], visited, it * n_col * n_ant, paths, lens, costs, a0, a1,
-                       claims)
+            _walk_lane(lane, graph, team, steer, pheromone, seeds[i], walks, it * n_col * n_ant,
+                       a0, a1, claims)
         for c in range(n_col):
             _keep_one(c, paths, lens, costs, cand_paths, cand_lens, cand_costs, a0, a1)
             for a in range(a0, a1):
@@ -462,254 +446,10 @@ def colony_iterations(neighbor, cost, nx, spacing, starts, heads, targets, heuri
                     dead[c] += 1
             convergence[it, c] = cand_costs[c, 0]
         if update:
-            update_pheromone(tau_e, tau_p, paths, lens, costs, cand_paths, cand_lens,
-                             cand_costs, nx, rho, q, tau_min, tau_max, rule, clamp, n_lanes)
+            update_pheromone(pheromone, rules, walks, found, nx)
             for lane in prange(n_lanes):
                 lo, hi = lane * n // n_lanes, (lane + 1) * n // n_lanes
                 point_total[lo:hi] = 0.0
                 for c in range(n_col):
                     for u in range(lo, hi):
                         point_total[u] += np.float64(tau_p[c, u])
-
-
-# -- exact search on (node, heading) states ----------------------------------------------------
-
-
-@njit(cache=True)
-def _heap_push(keys, items, size, key, item):
-    i = size
-    while i > 0:
-        p = (i - 1) >> 1
-        if keys[p] < key or (keys[p] == key and items[p] <= item):
-            break
-        keys[i] = keys[p]
-        items[i] = items[p]
-        i = p
-    keys[i] = key
-    items[i] = item
-    return size + 1
-
-
-@njit(cache=True)
-def _heap_pop(keys, items, size):
-    """Remove the smallest (key, item) into slot ``size - 1``; return the new size."""
-    size -= 1
-    key = keys[size]
-    item = items[size]
-    top_key = keys[0]
-    top_item = items[0]
-    i = 0
-    while True:
-        c = 2 * i + 1
-        if c >= size:
-            break
-        k1, k0 = keys[c + 1], keys[c]
-        if c + 1 < size and (k1 < k0 or (k1 == k0 and items[c + 1] < items[c])):
-            c += 1
-        if key < keys[c] or (key == keys[c] and item <= items[c]):
-            break
-        keys[i] = keys[c]
-        items[i] = items[c]
-        i = c
-    keys[i] = key
-    items[i] = item
-    keys[size] = top_key
-    items[size] = top_item
-    return size
-
-
-@njit(cache=True)
-def _reverse_search(neighbor, cost, nx, spacing, fuel_weight, start, head, target, turn,
-                    blocked):
-    """Reverse Dijkstra (``start < 0``) or A* towards ``start`` over (node, heading) states.
-
-    The queue holds moves rather than states: ``E(w, b) = cost[w, b] + ctg[w + b, b]``.
-    The first move popped among those a heading ``a`` allows fixes ``ctg[w, a]`` (and
-    ``via[w, a] = b``), which in turn queues the one move into ``w`` with heading ``a``;
-    so every move is queued once. With a start, moves are ordered by their value plus
-    ``fuel_weight`` times the octile distance to it (a lower bound: every edge costs at
-    least its fuel part), the start's own states are never settled (no path passes back
-    through it), and the search stops at the first move out of ``start`` that ``head``
-    allows, which it returns (-1 when there is none).
-    """
-    n = neighbor.shape[0]
-    sx = start % nx
-    sy = start // nx
-    weight = fuel_weight * spacing if start >= 0 else 0.0
-    root2 = np.sqrt(2.0) - 1.0
-    ctg = np.full((n, 8), np.inf)
-    via = np.full((n, 8), -1, dtype=np.int8)
-    value = np.empty((n, 8))
-    cap = 8 * n + 8
-    keys = np.empty(cap)
-    items = np.empty(cap, dtype=np.int64)
-    size = 0
-    for a in range(8):
-        ctg[target, a] = 0.0
-    for a in range(8):
-        x = neighbor[target, (a + 4) % 8]
-        if x >= 0 and x != target and not blocked[x] and cost[x, a] < np.inf:
-            value[x, a] = cost[x, a]
-            dx = abs(x % nx - sx)
-            dy = abs(x // nx - sy)
-            h = weight * (max(dx, dy) + root2 * min(dx, dy))
-            size = _heap_push(keys, items, size, cost[x, a] + h, x * 8 + a)
-    while size > 0:
-        size = _heap_pop(keys, items, size)
-        w = items[size] // 8
-        b = items[size] % 8
-        e = value[w, b]
-        if w == start:
-            if _turn_ok(head, b, turn):
-                return ctg, via, b
-            continue  # a path never passes back through its start
-        for a in range(8):
-            if not _turn_ok(a, b, turn) or ctg[w, a] < np.inf:
-                continue
-            ctg[w, a] = e
-            via[w, a] = b
-            x = neighbor[w, (a + 4) % 8]
-            if x < 0 or x == target or blocked[x]:
-                continue
-            ex = cost[x, a] + e
-            if ex < np.inf:
-                value[x, a] = ex
-                dx = abs(x % nx - sx)
-                dy = abs(x // nx - sy)
-                h = weight * (max(dx, dy) + root2 * min(dx, dy))
-                size = _heap_push(keys, items, size, ex + h, x * 8 + a)
-    return ctg, via, -1
-
-
-@njit(cache=True, nogil=True)
-def cost_to_go(neighbor, cost, target, turn, blocked):
-    """Reverse Dijkstra over (node, incoming heading) states.
-
-    Returns ``ctg[u, a]``: the least cost from ``u`` to ``target`` for a UAV that reached
-    ``u`` with heading ``a``, obeying the turning rule (``inf`` where none exists). Nodes
-    with ``blocked[u]`` set may not be entered (the target never counts as blocked).
-    Revisits are not excluded; callers check the extracted path.
-    """
-    return _reverse_search(neighbor, cost, 1, 1.0, 0.0, -1, -1, target, turn, blocked)[0]
-
-
-@njit(cache=True)
-def descend(neighbor, cost, ctg, start, head, target, turn, max_len):
-    """Follow ``ctg`` greedily from ``start`` (heading ``head``) to the target.
-
-    Returns the nodes of the path (empty when the target cannot be reached). Ties go to the
-    lowest direction index, so the path is deterministic.
-    """
-    path = np.empty(max_len, dtype=np.int64)
-    path[0] = start
-    n = 1
-    s = start
-    hd = head
-    while s != target:
-        best = np.inf
-        best_d = -1
-        for d in range(8):
-            u = neighbor[s, d]
-            if u < 0 or not _turn_ok(hd, d, turn):
-                continue
-            v = cost[s, d] + ctg[u, d]
-            if v < best:
-                best = v
-                best_d = d
-        if best_d < 0 or n == max_len:
-            return path[:0]
-        s = neighbor[s, best_d]
-        hd = best_d
-        path[n] = s
-        n += 1
-    return path[:n]
-
-
-@njit(cache=True)
-def node_cost_to_go(neighbor, cost, target, blocked):
-    """Reverse Dijkstra over nodes alone (no turning rule): a lower bound of :func:`cost_to_go`."""
-    n = neighbor.shape[0]
-    h = np.full(n, np.inf)
-    done = np.zeros(n, dtype=np.bool_)
-    cap = 8 * n + 8
-    keys = np.empty(cap)
-    items = np.empty(cap, dtype=np.int64)
-    h[target] = 0.0
-    size = _heap_push(keys, items, 0, 0.0, target)
-    while size > 0:
-        size = _heap_pop(keys, items, size)
-        g = keys[size]
-        v = items[size]
-        if done[v]:
-            continue
-        done[v] = True
-        for b in range(8):
-            u = neighbor[v, (b + 4) % 8]
-            if u < 0 or done[u] or blocked[u]:
-                continue
-            gu = g + cost[u, b]
-            if gu < h[u]:
-                h[u] = gu
-                size = _heap_push(keys, items, size, gu, u)
-    return h
-
-
-@njit(cache=True, parallel=True)
-def node_cost_to_go_many(neighbor, cost, targets, blocked):
-    """:func:`node_cost_to_go` towards each of ``targets`` (in parallel), float32 ``(T, n)``."""
-    out = np.empty((targets.shape[0], neighbor.shape[0]), dtype=np.float32)
-    for k in prange(targets.shape[0]):
-        out[k] = node_cost_to_go(neighbor, cost, targets[k], blocked).astype(np.float32)
-    return out
-
-
-@njit(cache=True, nogil=True)
-def can_reach(neighbor, cost, start, target, blocked):
-    """Whether ``target`` can be reached from ``start`` at all, turns ignored, without
-    entering a ``blocked`` node (the target excepted): a cheap test before a search that
-    would otherwise exhaust every (node, heading) state to prove it cannot."""
-    n = neighbor.shape[0]
-    seen = np.zeros(n, dtype=np.bool_)
-    queue = np.empty(n, dtype=np.int64)
-    queue[0] = start
-    seen[start] = True
-    head = 0
-    tail = 1
-    while head < tail:
-        v = queue[head]
-        head += 1
-        if v == target:
-            return True
-        for d in range(8):
-            u = neighbor[v, d]
-            if u < 0 or seen[u] or not cost[v, d] < np.inf or (blocked[u] and u != target):
-                continue
-            seen[u] = True
-            queue[tail] = u
-            tail += 1
-    return False
-
-
-@njit(cache=True, nogil=True)
-def astar_path(neighbor, cost, nx, spacing, fuel_weight, start, head, target, turn, blocked):
-    """The cheapest turn-constrained path ``start -> target``: :func:`_reverse_search`
-    with ``start``. Returns the nodes (empty when the target cannot be reached);
-    revisits are not excluded."""
-    _, via, d = _reverse_search(neighbor, cost, nx, spacing, fuel_weight, start, head, target,
-                                turn, blocked)
-    if d < 0:
-        return np.empty(0, dtype=np.int64)
-    n = neighbor.shape[0]
-    out = np.empty(n + 1, dtype=np.int64)
-    out[0] = start
-    k = 1
-    s = start
-    while True:
-        u = neighbor[s, d]
-        out[k] = u
-        k += 1
-        if u == target or k > n:
-            break
-        d = via[u, d]
-        s = u
-    return out[:k]

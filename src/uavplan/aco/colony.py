@@ -2,16 +2,18 @@
 
 from __future__ import annotations
 
-import time
-from contextlib import contextmanager
 from dataclasses import dataclass
 
 import numba
 import numpy as np
 
+from .. import _search as S
+from ..planners import PlannerResult, Query
+from ..statuses import PlannerStatus
+from ..stop import NEVER, Stop
 from . import _kernels as K
 
-__all__ = ["ColonyResult", "AntColonies", "step_cap"]
+__all__ = ["ColonyResult", "AntColonies", "step_cap", "cost_to_go_tables"]
 
 #: Ant-steps (counted at the step cap) one kernel call may walk at most.
 STEP_BUDGET = 200_000
@@ -34,25 +36,26 @@ class ColonyResult:
     iterations: int
 
 
-#: Below this much work (e.g. targets x mesh nodes of the cost-to-go) a kernel runs on
-#: one thread: waking the thread pool would cost more than it saves. The colonies always
-#: use every thread: their ants are spread evenly over the threads (SplitMix64 draws
-#: keyed by colony and ant, so the result does not depend on the thread count).
+#: Below this much work (targets x mesh nodes) the cost-to-go tables are built on one
+#: thread: waking the thread pool would cost more than it saves. The colonies always use
+#: every thread: their ants are spread evenly over the threads (SplitMix64 draws keyed by
+#: colony and ant, so the result does not depend on the thread count).
 PARALLEL_WORK = 2_000
 
 
-@contextmanager
-def threads_for(work: int):
-    """Use one numba thread for small kernels, all of them otherwise."""
-    if work >= PARALLEL_WORK or numba.get_num_threads() == 1:
-        yield
-        return
-    before = numba.get_num_threads()
-    numba.set_num_threads(1)
-    try:
-        yield
-    finally:
-        numba.set_num_threads(before)
+def cost_to_go_tables(mesh, targets) -> tuple[np.ndarray, np.ndarray]:
+    """The cost-to-go heuristic's tables: ``(ctg, slot)`` with ``ctg[slot[c]]`` the cost
+    from each node to colony ``c``'s target (float32, the same whatever the heading: a
+    view of one row per distinct target, not 8 copies), by one reverse Dijkstra per target
+    over nodes (turns ignored)."""
+    uniq, slot = np.unique(np.asarray(targets, dtype=np.int64), return_inverse=True)
+    blocked = np.zeros(mesh.n_nodes, dtype=np.bool_)
+    if len(uniq) * mesh.n_nodes >= PARALLEL_WORK and numba.get_num_threads() > 1:
+        h = S.node_cost_to_go_many(mesh.neighbor, mesh.cost, uniq, blocked)
+    else:
+        h = np.stack([S.node_cost_to_go(mesh.neighbor, mesh.cost, t, blocked)
+                      for t in uniq]).astype(np.float32)
+    return np.broadcast_to(h[:, :, None], (*h.shape, 8)), slot.astype(np.int64)
 
 
 def step_cap(nx: int, ny: int, shortest_steps: int = 0) -> int:
@@ -61,7 +64,11 @@ def step_cap(nx: int, ny: int, shortest_steps: int = 0) -> int:
 
 
 class AntColonies:
-    """The colonies of one team; the pheromone is kept between solves (warm start).
+    """The colonies of one team; the pheromone is kept between solves (warm start), per
+    colony by its UAV's id, so that it survives UAVs leaving the team (arriving).
+
+    A :class:`~uavplan.planners.Planner`: the ``aco`` (Max-Min) and ``ant-system``
+    planners of the registry.
 
     Parameters
     ----------
@@ -110,6 +117,7 @@ class AntColonies:
         self.explore = explore
         self.tau_edge_: np.ndarray | None = None
         self.tau_point_: np.ndarray | None = None
+        self.ids_: tuple | None = None
 
     @classmethod
     def from_planner(cls, planner, max_min: bool = True) -> AntColonies:
@@ -129,19 +137,53 @@ class AntColonies:
             max_min=max_min,
         )
 
+    @property
+    def name(self) -> str:
+        """The planner's label in results: ``aco/<heuristic>``, or ``ant-system``."""
+        return f"aco/{self.heuristic}" if self.max_min else "ant-system"
+
+    #: The colonies' paths share nodes: ``plan_team`` repairs conflicts after them.
+    repairs = True
+
     def clear(self) -> None:
         """Forget the pheromone; the next solve starts cold."""
         self.tau_edge_ = None
         self.tau_point_ = None
+        self.ids_ = None
 
-    def _pheromone(self, n_col: int, n_nodes: int) -> tuple[np.ndarray, np.ndarray]:
-        te, tp = self.tau_edge_, self.tau_point_
-        if te is None or te.shape != (n_col, n_nodes, 8):
-            te = np.empty((n_col, n_nodes, 8), dtype=np.float32)
-            tp = np.empty((n_col, n_nodes), dtype=np.float32)
-            K.fill(te, tp, self.tau_max)
-            self.tau_edge_, self.tau_point_ = te, tp
-        return te, tp
+    def _pheromone(self, ids: tuple, n_nodes: int) -> tuple[np.ndarray, np.ndarray]:
+        """The pheromone of colonies ``ids``: what each had after the last solve (warm
+        start), ``tau_max`` for a colony new to it or a changed mesh."""
+        te, tp, old = self.tau_edge_, self.tau_point_, self.ids_
+        if te is not None and old == ids and te.shape[1] == n_nodes:
+            return te, tp
+        new_te = np.empty((len(ids), n_nodes, 8), dtype=np.float32)
+        new_tp = np.empty((len(ids), n_nodes), dtype=np.float32)
+        K.fill(new_te, new_tp, self.tau_max)
+        if te is not None and te.shape[1] == n_nodes:
+            row = {key: k for k, key in enumerate(old)}
+            for c, key in enumerate(ids):
+                if key in row:
+                    new_te[c] = te[row[key]]
+                    new_tp[c] = tp[row[key]]
+        self.tau_edge_, self.tau_point_, self.ids_ = new_te, new_tp, ids
+        return new_te, new_tp
+
+    def plan(self, query: Query, rng: np.random.Generator, stop: Stop = NEVER) -> PlannerResult:
+        """The :class:`~uavplan.planners.Planner` protocol: :meth:`solve` the query, each
+        colony warm-started from the pheromone its UAV (by id) had after the last plan."""
+        starts, targets = query.starts, query.targets
+        results, timed_out = self.solve(query.mesh, starts, query.headings, targets,
+                                        query.turn, rng, stop=stop, ids=query.ids)
+        # start == target after snapping: nothing to search
+        paths = tuple((np.array([s]),) if s == t else tuple(r.candidates)
+                      for s, t, r in zip(starts, targets, results, strict=True))
+        return PlannerResult(
+            status=PlannerStatus.TIMEOUT if timed_out else PlannerStatus.APPROXIMATE,
+            paths=paths,
+            convergence=tuple(tuple(r.convergence) for r in results),
+            dead_ants=tuple(r.dead_ants for r in results),
+        )
 
     def solve(
         self,
@@ -153,22 +195,29 @@ class AntColonies:
         rng: np.random.Generator,
         ctg: np.ndarray | None = None,
         ctg_slot: np.ndarray | None = None,
-        deadline: float | None = None,
+        stop: Stop = NEVER,
+        ids: tuple | None = None,
     ) -> tuple[list[ColonyResult], bool]:
         """Run the colonies from ``starts`` (headings ``heads``, -1 for free) to ``targets``.
 
-        ``ctg[slot]`` is the cost-to-go towards each distinct target (needed by the
-        cost-to-go heuristic), ``ctg_slot[c]`` the slot of colony ``c``. Stops early at
-        ``deadline`` (a ``time.perf_counter()`` value). Returns the per-colony results and
-        whether the deadline cut the run short.
+        ``ctg[slot]`` is the cost-to-go towards each distinct target and ``ctg_slot[c]`` the
+        slot of colony ``c`` (the cost-to-go heuristic's tables; built by
+        :func:`cost_to_go_tables` when omitted). The run stops early when ``stop()`` turns
+        true (it is asked between kernel calls). ``ids`` name the colonies (UAV ids): a
+        colony whose id was in the last solve starts from the pheromone it ended with
+        (by default colony ``c`` is ``c``). Returns the per-colony results and whether
+        ``stop`` cut the run short.
         """
         n_col = len(starts)
         starts = np.asarray(starts, dtype=np.int64)
         heads = np.asarray(heads, dtype=np.int64)
         targets = np.asarray(targets, dtype=np.int64)
-        te, tp = self._pheromone(n_col, mesh.n_nodes)
+        te, tp = self._pheromone(tuple(range(n_col)) if ids is None else tuple(ids),
+                                 mesh.n_nodes)
         if self.heuristic == "cost-to-go":
             heur = K.HEUR_COST_TO_GO
+            if ctg is None:
+                ctg, ctg_slot = cost_to_go_tables(mesh, targets)
             finite = mesh.cost[np.isfinite(mesh.cost)]
             c0 = float(finite.min()) if finite.size else 0.0
             eps = self.explore * (c0 if c0 > 0 else mesh.spacing_km * 1e-3)
@@ -181,21 +230,31 @@ class AntColonies:
         max_steps = step_cap(mesh.nx, mesh.ny, shortest)
         n_keep = self.candidates
         m = self.ants
-        paths = np.zeros((n_col, m, max_steps + 1), dtype=np.int32)
-        lens = np.zeros((n_col, m), dtype=np.int64)
-        costs = np.zeros((n_col, m))
-        cand_paths = np.zeros((n_col, n_keep, max_steps + 1), dtype=np.int32)
-        cand_lens = np.zeros((n_col, n_keep), dtype=np.int64)
+        walks = (
+            np.zeros((numba.get_num_threads(), mesh.n_nodes), dtype=np.int64),  # visit marks
+            np.zeros((n_col, m, max_steps + 1), dtype=np.int32),
+            np.zeros((n_col, m), dtype=np.int64),
+            np.zeros((n_col, m)),
+        )
         cand_costs = np.full((n_col, n_keep), np.inf)
+        found = (
+            np.zeros((n_col, n_keep, max_steps + 1), dtype=np.int32),
+            np.zeros((n_col, n_keep), dtype=np.int64),
+            cand_costs,
+            np.zeros(n_col, dtype=np.int64),  # dead ants
+            np.empty((self.iterations, n_col)),  # convergence
+        )
         rule = _RULES[self.deposit] if self.max_min else K.RULE_ALL
-        convergence = np.empty((self.iterations, n_col))
-        dead = np.zeros(n_col, dtype=np.int64)
-        total = tp.sum(axis=0, dtype=np.float64)  # the kernel sums it again after an update
-        visited = np.zeros((numba.get_num_threads(), mesh.n_nodes), dtype=np.int64)
+        graph = (mesh.neighbor, mesh.cost, mesh.nx, mesh.spacing_km)
+        team = (starts, heads, targets, turn)
+        steer = (heur, ctg, ctg_slot, eps, self.alpha, self.beta)
+        # the kernel sums tp again after each update
+        pheromone = (te, tp, tp.sum(axis=0, dtype=np.float64))
+        rules = (self.rho, self.q, self.tau_min, self.tau_max, rule, self.max_min)
         seeds = rng.integers(0, 2**64, size=self.iterations, dtype=np.uint64)
         # one kernel call walks at most about STEP_BUDGET ant-steps (several iterations when
         # they are small, a batch of an iteration's ants when it is large), so that a
-        # deadline or Ctrl-C is seen in time
+        # stop condition or Ctrl-C is seen in time
         per_iteration = n_col * m * max_steps
         if per_iteration <= STEP_BUDGET:
             per_call, batch = STEP_BUDGET // per_iteration, m
@@ -204,23 +263,19 @@ class AntColonies:
         timed_out = False
         done = 0
         while done < self.iterations and not timed_out:
-            if deadline is not None and done > 0 and time.perf_counter() > deadline:
+            if done > 0 and stop():
                 timed_out = True
                 break
             it = done
             done = min(self.iterations, it + per_call)
             for a0 in range(0, m, batch):
                 a1 = min(m, a0 + batch)
-                K.colony_iterations(
-                    mesh.neighbor, mesh.cost, mesh.nx, mesh.spacing_km, starts, heads, targets,
-                    heur, ctg, ctg_slot, eps, te, tp, total, n_col, self.alpha, self.beta,
-                    turn, seeds[it:done], it, visited, paths, lens, costs, cand_paths,
-                    cand_lens, cand_costs, dead, convergence, self.rho, self.q, self.tau_min,
-                    self.tau_max, rule, self.max_min, a0, a1, a1 == m,
-                )
-                if a1 < m and deadline is not None and time.perf_counter() > deadline:
+                K.colony_iterations(graph, team, steer, pheromone, rules, walks, found,
+                                    (seeds[it:done], it, a0, a1, a1 == m))
+                if a1 < m and stop():
                     timed_out = True
                     break
+        cand_paths, cand_lens, _, dead, convergence = found
         results = []
         for c in range(n_col):
             ok = np.isfinite(cand_costs[c])

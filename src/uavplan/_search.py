@@ -1,0 +1,301 @@
+"""Numba kernels of the exact searches on the turn-constrained mesh: reverse Dijkstra and A*
+over (node, heading) states, the node-only lower bound, reachability, and the branch and
+bound over simple paths.
+
+Used by the ``exact`` and ``prioritized`` planners, the conflict repair and the colonies'
+cost-to-go heuristic. The conventions are the mesh's (:mod:`uavplan.mesh`): node ``n`` has
+mesh coordinates ``(n % nx, n // nx)``; direction ``d`` is one of 8 headings
+counter-clockwise from east; ``neighbor[n, d]`` is -1 off the mesh; ``cost[n, d]`` is
+``inf`` where there is no edge; a heading of -1 means "no heading yet"; ``turn`` is the
+largest heading change in 45-degree steps. Each kernel has a slow twin in
+``tests/naive.py``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit, prange
+
+from .mesh import allowed_turn
+
+__all__ = ["cost_to_go", "node_cost_to_go", "node_cost_to_go_many", "can_reach", "astar_path",
+           "simple_bnb"]
+
+
+@njit(cache=True)
+def _heap_push(keys, items, size, key, item):
+    i = size
+    while i > 0:
+        p = (i - 1) >> 1
+        if keys[p] < key or (keys[p] == key and items[p] <= item):
+            break
+        keys[i] = keys[p]
+        items[i] = items[p]
+        i = p
+    keys[i] = key
+    items[i] = item
+    return size + 1
+
+
+@njit(cache=True)
+def _heap_pop(keys, items, size):
+    """Remove the smallest (key, item) into slot ``size - 1``; return the new size."""
+    size -= 1
+    key = keys[size]
+    item = items[size]
+    top_key = keys[0]
+    top_item = items[0]
+    i = 0
+    while True:
+        c = 2 * i + 1
+        if c >= size:
+            break
+        k1, k0 = keys[c + 1], keys[c]
+        if c + 1 < size and (k1 < k0 or (k1 == k0 and items[c + 1] < items[c])):
+            c += 1
+        if key < keys[c] or (key == keys[c] and item <= items[c]):
+            break
+        keys[i] = keys[c]
+        items[i] = items[c]
+        i = c
+    keys[i] = key
+    items[i] = item
+    keys[size] = top_key
+    items[size] = top_item
+    return size
+
+
+@njit(cache=True)
+def _reverse_search(neighbor, cost, nx, spacing, fuel_weight, start, head, target, turn,
+                    blocked):
+    """Reverse Dijkstra (``start < 0``) or A* towards ``start`` over (node, heading) states.
+
+    The queue holds moves rather than states: ``E(w, b) = cost[w, b] + ctg[w + b, b]``.
+    The first move popped among those a heading ``a`` allows fixes ``ctg[w, a]`` (and
+    ``via[w, a] = b``), which in turn queues the one move into ``w`` with heading ``a``;
+    so every move is queued once. With a start, moves are ordered by their value plus
+    ``fuel_weight`` times the octile distance to it (a lower bound: every edge costs at
+    least its fuel part), the start's own states are never settled (no path passes back
+    through it), and the search stops at the first move out of ``start`` that ``head``
+    allows, which it returns (-1 when there is none).
+    """
+    n = neighbor.shape[0]
+    sx = start % nx
+    sy = start // nx
+    weight = fuel_weight * spacing if start >= 0 else 0.0
+    root2 = np.sqrt(2.0) - 1.0
+    ctg = np.full((n, 8), np.inf)
+    via = np.full((n, 8), -1, dtype=np.int8)
+    value = np.empty((n, 8))
+    cap = 8 * n + 8
+    keys = np.empty(cap)
+    items = np.empty(cap, dtype=np.int64)
+    size = 0
+    for a in range(8):
+        ctg[target, a] = 0.0
+    for a in range(8):
+        x = neighbor[target, (a + 4) % 8]
+        if x >= 0 and x != target and not blocked[x] and cost[x, a] < np.inf:
+            value[x, a] = cost[x, a]
+            dx = abs(x % nx - sx)
+            dy = abs(x // nx - sy)
+            h = weight * (max(dx, dy) + root2 * min(dx, dy))
+            size = _heap_push(keys, items, size, cost[x, a] + h, x * 8 + a)
+    while size > 0:
+        size = _heap_pop(keys, items, size)
+        w = items[size] // 8
+        b = items[size] % 8
+        e = value[w, b]
+        if w == start:
+            if allowed_turn(head, b, turn):
+                return ctg, via, b
+            continue  # a path never passes back through its start
+        for a in range(8):
+            if not allowed_turn(a, b, turn) or ctg[w, a] < np.inf:
+                continue
+            ctg[w, a] = e
+            via[w, a] = b
+            x = neighbor[w, (a + 4) % 8]
+            if x < 0 or x == target or blocked[x]:
+                continue
+            ex = cost[x, a] + e
+            if ex < np.inf:
+                value[x, a] = ex
+                dx = abs(x % nx - sx)
+                dy = abs(x // nx - sy)
+                h = weight * (max(dx, dy) + root2 * min(dx, dy))
+                size = _heap_push(keys, items, size, ex + h, x * 8 + a)
+    return ctg, via, -1
+
+
+@njit(cache=True, nogil=True)
+def cost_to_go(neighbor, cost, target, turn, blocked):
+    """Reverse Dijkstra over (node, incoming heading) states.
+
+    Returns ``ctg[u, a]``: the least cost from ``u`` to ``target`` for a UAV that reached
+    ``u`` with heading ``a``, obeying the turning rule (``inf`` where none exists). Nodes
+    with ``blocked[u]`` set may not be entered (the target never counts as blocked).
+    Revisits are not excluded; callers check the extracted path.
+    """
+    return _reverse_search(neighbor, cost, 1, 1.0, 0.0, -1, -1, target, turn, blocked)[0]
+
+
+@njit(cache=True)
+def node_cost_to_go(neighbor, cost, target, blocked):
+    """Reverse Dijkstra over nodes alone (no turning rule): a lower bound of :func:`cost_to_go`."""
+    n = neighbor.shape[0]
+    h = np.full(n, np.inf)
+    done = np.zeros(n, dtype=np.bool_)
+    cap = 8 * n + 8
+    keys = np.empty(cap)
+    items = np.empty(cap, dtype=np.int64)
+    h[target] = 0.0
+    size = _heap_push(keys, items, 0, 0.0, target)
+    while size > 0:
+        size = _heap_pop(keys, items, size)
+        g = keys[size]
+        v = items[size]
+        if done[v]:
+            continue
+        done[v] = True
+        for b in range(8):
+            u = neighbor[v, (b + 4) % 8]
+            if u < 0 or done[u] or blocked[u]:
+                continue
+            gu = g + cost[u, b]
+            if gu < h[u]:
+                h[u] = gu
+                size = _heap_push(keys, items, size, gu, u)
+    return h
+
+
+@njit(cache=True, parallel=True)
+def node_cost_to_go_many(neighbor, cost, targets, blocked):
+    """:func:`node_cost_to_go` towards each of ``targets`` (in parallel), float32 ``(T, n)``."""
+    out = np.empty((targets.shape[0], neighbor.shape[0]), dtype=np.float32)
+    for k in prange(targets.shape[0]):
+        out[k] = node_cost_to_go(neighbor, cost, targets[k], blocked).astype(np.float32)
+    return out
+
+
+@njit(cache=True, nogil=True)
+def can_reach(neighbor, cost, start, target, blocked):
+    """Whether ``target`` can be reached from ``start`` at all, turns ignored, without
+    entering a ``blocked`` node (the target excepted): a cheap test before a search that
+    would otherwise exhaust every (node, heading) state to prove it cannot."""
+    n = neighbor.shape[0]
+    seen = np.zeros(n, dtype=np.bool_)
+    queue = np.empty(n, dtype=np.int64)
+    queue[0] = start
+    seen[start] = True
+    head = 0
+    tail = 1
+    while head < tail:
+        v = queue[head]
+        head += 1
+        if v == target:
+            return True
+        for d in range(8):
+            u = neighbor[v, d]
+            if u < 0 or seen[u] or not cost[v, d] < np.inf or (blocked[u] and u != target):
+                continue
+            seen[u] = True
+            queue[tail] = u
+            tail += 1
+    return False
+
+
+@njit(cache=True, nogil=True)
+def astar_path(neighbor, cost, nx, spacing, fuel_weight, start, head, target, turn, blocked):
+    """The cheapest turn-constrained path ``start -> target``: :func:`_reverse_search`
+    with ``start``. Returns the nodes (empty when the target cannot be reached);
+    revisits are not excluded."""
+    _, via, d = _reverse_search(neighbor, cost, nx, spacing, fuel_weight, start, head, target,
+                                turn, blocked)
+    if d < 0:
+        return np.empty(0, dtype=np.int64)
+    n = neighbor.shape[0]
+    out = np.empty(n + 1, dtype=np.int64)
+    out[0] = start
+    k = 1
+    s = start
+    while True:
+        u = neighbor[s, d]
+        out[k] = u
+        k += 1
+        if u == target or k > n:
+            break
+        d = via[u, d]
+        s = u
+    return out[:k]
+
+
+@njit(cache=True, nogil=True)
+def simple_bnb(neighbor, cost, ctg, start, head, target, turn, blocked, budget):
+    """Depth-first branch and bound over simple paths, moves tried cheapest-first."""
+    n = neighbor.shape[0]
+    visited = np.zeros(n, dtype=np.bool_)
+    path = np.empty(n, dtype=np.int64)
+    dirs = np.empty(n, dtype=np.int64)
+    # per depth: the sorted moves still to try
+    order = np.empty((n, 8), dtype=np.int64)
+    n_opt = np.zeros(n, dtype=np.int64)
+    nxt = np.zeros(n, dtype=np.int64)
+    g = np.zeros(n + 1)
+    best = np.inf
+    best_path = np.empty(0, dtype=np.int64)
+    path[0] = start
+    dirs[0] = head
+    visited[start] = True
+    depth = 0
+    expanded = 0
+    fresh = True
+    while depth >= 0 and expanded < budget:
+        s = path[depth]
+        if fresh:
+            expanded += 1
+            m = 0
+            keys = np.empty(8)
+            for d in range(8):
+                u = neighbor[s, d]
+                if u < 0 or visited[u] or (blocked[u] and u != target):
+                    continue
+                if not allowed_turn(dirs[depth], d, turn):
+                    continue
+                f = g[depth] + cost[s, d] + ctg[u, d]
+                if not f < best:
+                    continue
+                j = m
+                while j > 0 and keys[j - 1] > f:
+                    keys[j] = keys[j - 1]
+                    order[depth, j] = order[depth, j - 1]
+                    j -= 1
+                keys[j] = f
+                order[depth, j] = d
+                m += 1
+            n_opt[depth] = m
+            nxt[depth] = 0
+            fresh = False
+        if nxt[depth] == n_opt[depth]:
+            visited[s] = depth == 0
+            depth -= 1
+            continue
+        d = order[depth, nxt[depth]]
+        nxt[depth] += 1
+        u = neighbor[s, d]
+        gu = g[depth] + cost[s, d]
+        if not gu + ctg[u, d] < best:
+            continue
+        if u == target:
+            best = gu
+            best_path = np.empty(depth + 2, dtype=np.int64)
+            best_path[: depth + 1] = path[: depth + 1]
+            best_path[depth + 1] = u
+            continue
+        depth += 1
+        path[depth] = u
+        dirs[depth] = d
+        g[depth] = gu
+        visited[u] = True
+        fresh = True
+    return best_path

@@ -1,0 +1,111 @@
+"""Candidate paths: from a planner's mesh nodes to costed, smoothed candidates, per UAV.
+
+A candidate keeps the UAV's exact start (or, replanning, the points it flies before its
+departure node) and its exact target as its first and last waypoints, and is costed on
+those waypoints with Eq. 3 and the planners' keep-out term (:mod:`uavplan.costing`). The
+conflict repair adds candidates to the lists (:meth:`CandidateSets.offer`); the decider
+chooses among them.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .coordination import Option
+from .costing import eq3, keep_out_share
+from .mesh import Mesh
+from .results import Candidate
+from .smoothing import smooth_path
+from .threats import segment_near, segment_threat_cost
+
+__all__ = ["make_candidate", "CandidateSets"]
+
+
+def make_candidate(
+    mesh: Mesh,
+    nodes: np.ndarray,
+    prefix_km,
+    target_km: tuple[float, float],
+    min_radius_km: float,
+) -> Candidate:
+    """Waypoints (prefix and exact target kept), length, cost (SPEC §2) and trajectory."""
+    nodes = np.asarray(nodes, dtype=np.int64)
+    node_pts = mesh.xy(nodes).astype(float)
+    dirs = mesh.directions(nodes)
+    edge_threat = mesh.threat_cost[nodes[:-1], dirs]
+    threat = float(edge_threat.sum())
+    length = float(mesh.step_km[dirs].sum())
+    inside = float(mesh.step_km[dirs][edge_threat > 0].sum())
+    penalty = float(mesh.penalty[nodes[:-1], dirs].sum())
+    head = [np.asarray(q, dtype=float) for q in prefix_km]
+    if head and np.all(np.abs(head[-1] - node_pts[0]) <= 1e-9):
+        head.pop()
+    pts = [*head, *node_pts]
+    legs = list(zip(pts[: len(head)], pts[1 : len(head) + 1], strict=True))
+    if np.any(np.abs(node_pts[-1] - target_km) > 1e-9):
+        pts.append(np.asarray(target_km, dtype=float))
+        legs.append((pts[-2], pts[-1]))
+    if legs:
+        p, q = np.array([a for a, _ in legs]), np.array([b for _, b in legs])
+        leg_threat = segment_threat_cost(p, q, mesh.threats)
+        leg_len = np.hypot(*(q - p).T)
+        threat += float(leg_threat.sum())
+        length += float(leg_len.sum())
+        inside += float(leg_len[leg_threat > 0].sum())
+        near = segment_near(p, q, mesh.threats, mesh.keep_out_margin_km)
+        rate = keep_out_share(leg_threat > 0, near)
+        penalty += float((rate * leg_len).sum()) * mesh.keep_out_per_km
+    pts = np.array(pts)
+    return Candidate(
+        nodes=nodes,
+        waypoints_km=pts,
+        length_km=length,
+        cost=eq3(threat, length, mesh.threat_weight),
+        threat=threat,
+        trajectory=smooth_path(pts, min_radius_km),
+        inside_km=inside,
+        penalty=penalty,
+    )
+
+
+class CandidateSets:
+    """Each UAV's candidates, in the order they were found (a planner's cheapest first,
+    then what the repair offers).
+
+    ``sets[i]`` is UAV ``i``'s list, made from the node paths ``paths[i]``.
+    ``prefixes[i]`` are the points UAV ``i`` flies before its first node, ``targets_km[i]``
+    its exact target and ``radii_km[i]`` its least turn radius: what
+    :func:`make_candidate` needs.
+    """
+
+    def __init__(self, mesh: Mesh, paths, prefixes, targets_km, radii_km) -> None:
+        self.mesh = mesh
+        self.prefixes = list(prefixes)
+        self.targets_km = list(targets_km)
+        self.radii_km = list(radii_km)
+        self.sets: list[list[Candidate]] = [[self._make(i, q) for q in qs]
+                                            for i, qs in enumerate(paths)]
+
+    def _make(self, i: int, nodes) -> Candidate:
+        return make_candidate(self.mesh, nodes, self.prefixes[i], self.targets_km[i],
+                              self.radii_km[i])
+
+    def __len__(self) -> int:
+        return len(self.sets)
+
+    def __getitem__(self, i: int) -> list[Candidate]:
+        return self.sets[i]
+
+    def offer(self, i: int, nodes) -> tuple[int, bool]:
+        """Add the path ``nodes`` to UAV ``i``'s candidates unless it is there; its index
+        and whether it is new."""
+        for k, c in enumerate(self.sets[i]):
+            if np.array_equal(nodes, c.nodes):
+                return k, False
+        self.sets[i].append(self._make(i, nodes))
+        return len(self.sets[i]) - 1, True
+
+    def options(self) -> list[list[Option]]:
+        """The candidates as the decider sees them: nodes, planning cost, flown length."""
+        return [[Option(c.nodes, c.planning_cost, c.trajectory.length_km) for c in cs]
+                for cs in self.sets]

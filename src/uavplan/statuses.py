@@ -1,0 +1,61 @@
+"""The status values of plans, planners, flights, missions and mission events.
+
+They are ``StrEnum`` members: each compares equal to, and is written to files as, its
+string value (``PlanStatus.OK == "ok"``).
+"""
+
+from __future__ import annotations
+
+from enum import StrEnum
+
+__all__ = ["PlanStatus", "PlannerStatus", "FlightStatus", "MissionStatus", "EventKind"]
+
+
+class PlanStatus(StrEnum):
+    """A team plan's status, and each UAV's in it.
+
+    ``HOLD`` is a UAV's only (it flies holding loops to arrive with the others; the team
+    is then ``OK``, with a note). ``TIMEOUT``: planning met its deadline and gives the best
+    plan found so far. ``NO_SIMULTANEOUS_ARRIVAL``: no common arrival time exists (no ETA).
+    ``INFEASIBLE``: some UAV has no path to its target.
+    """
+
+    OK = "ok"
+    HOLD = "hold"
+    TIMEOUT = "timeout"
+    NO_SIMULTANEOUS_ARRIVAL = "no_simultaneous_arrival"
+    INFEASIBLE = "infeasible"
+
+
+class PlannerStatus(StrEnum):
+    """What the planner can say of its paths, as OMPL's planners do: ``EXACT`` (each UAV's
+    path is optimal on its own), ``APPROXIMATE`` (good paths, optimality not proven) or
+    ``TIMEOUT`` (stopped by its deadline)."""
+
+    EXACT = "exact"
+    APPROXIMATE = "approximate"
+    TIMEOUT = "timeout"
+
+
+class FlightStatus(StrEnum):
+    """How a UAV's flight in a mission ended."""
+
+    ARRIVED = "arrived"
+    ABORTED = "aborted"
+
+
+class MissionStatus(StrEnum):
+    """A mission is ``OK`` when every UAV arrived, else ``ABORTED``."""
+
+    OK = "ok"
+    ABORTED = "aborted"
+
+
+class EventKind(StrEnum):
+    """The kinds of mission timeline events."""
+
+    DETECT = "detect"
+    UPDATE = "update"
+    REPLAN = "replan"
+    ARRIVE = "arrive"
+    ABORT = "abort"

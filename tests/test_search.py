@@ -1,0 +1,71 @@
+"""The exact searches' numba kernels agree with their slow twins in ``naive.py``."""
+
+from __future__ import annotations
+
+import naive
+import numpy as np
+import pytest
+
+from uavplan import _search as S
+from uavplan.mesh import Mesh, allowed_turn
+from uavplan.threats import ThreatDisc
+
+
+@pytest.fixture(scope="module")
+def mesh():
+    return Mesh(6, 5, 1.0, [ThreatDisc(2.6, 2.4, 1.7, 2.0)])
+
+
+def _blocked(mesh, rng, k):
+    blocked = np.zeros(mesh.n_nodes, dtype=np.bool_)
+    blocked[rng.choice(mesh.n_nodes, k, replace=False)] = True
+    return blocked
+
+
+@pytest.mark.parametrize("turn", [1, 2, 3, 4])
+@pytest.mark.parametrize("with_blocked", [False, True])
+def test_cost_to_go_and_astar_match_the_twin(mesh, turn, with_blocked):
+    """The reverse Dijkstra's table is the twin's; A* from any start and heading finds a
+    path whose cost is the least cost out of that start by the twin's table of paths that
+    do not pass through the start again."""
+    rng = np.random.default_rng(turn)
+    blocked = _blocked(mesh, rng, 8) if with_blocked else np.zeros(mesh.n_nodes, np.bool_)
+    searched = 0
+    for target in (0, mesh.n_nodes - 1, 17):
+        blocked[target] = False
+        got = S.cost_to_go(mesh.neighbor, mesh.cost, target, turn, blocked)
+        want = naive.cost_to_go(mesh.neighbor, mesh.cost, target, turn, blocked)
+        assert np.array_equal(got, want)
+        for start in range(0, mesh.n_nodes, 5):
+            if start == target or blocked[start]:
+                continue
+            away = blocked.copy()
+            away[start] = True
+            again = naive.cost_to_go(mesh.neighbor, mesh.cost, target, turn, away)
+            for head in (-1, 0, 3, 6):
+                best = min((mesh.cost[start, d] + again[mesh.neighbor[start, d], d]
+                            for d in range(8) if mesh.neighbor[start, d] >= 0
+                            and not blocked[mesh.neighbor[start, d]]
+                            and allowed_turn(head, d, turn)), default=np.inf)
+                path = S.astar_path(mesh.neighbor, mesh.cost, mesh.nx, mesh.spacing_km, 0.25,
+                                    start, head, target, turn, blocked)
+                if not np.isfinite(best):
+                    assert len(path) == 0
+                    continue
+                searched += 1
+                assert path[0] == start and path[-1] == target
+                assert naive.path_cost(mesh.cost, path, mesh.nx) == pytest.approx(best, rel=1e-12)
+    assert searched > 10
+
+
+def test_node_cost_to_go_matches_twin(mesh):
+    blocked = np.zeros(mesh.n_nodes, dtype=np.bool_)
+    blocked[[8, 9, 15, 22]] = True
+    targets = np.array([0, 17, mesh.n_nodes - 1], dtype=np.int64)
+    for mask in (np.zeros_like(blocked), blocked):
+        many = S.node_cost_to_go_many(mesh.neighbor, mesh.cost, targets, mask)
+        for k, target in enumerate(targets):
+            got = S.node_cost_to_go(mesh.neighbor, mesh.cost, target, mask)
+            want = naive.node_cost_to_go(mesh.neighbor, mesh.cost, target, mask)
+            assert np.array_equal(got, want)
+            assert np.array_equal(many[k], got.astype(np.float32))  # the parallel batch
