@@ -224,3 +224,30 @@ def test_mission_file_has_the_spec_fields(paper):
         assert all(len(p) == 4 for p in u["track"])
     assert d["plans"][0]["cause"] == "preplan"
     assert len(d["plans"]) == 1 + paper.replans
+
+
+def test_replan_policy_waits_out_its_interval_and_acts_on_news_that_hits_a_path():
+    from uavplan.mission import ReplanPolicy
+    from uavplan.threats import ThreatDisc
+
+    policy = ReplanPolicy(interval_s=5.0)
+    assert policy.due_s(-math.inf) == -math.inf and policy.due_s(12.0) == 17.0
+    discs = [ThreatDisc(0.0, 0.0, 1.0, 1.0), ThreatDisc(10.0, 0.0, 1.0, 1.0),
+             ThreatDisc(5.0, 5.0, 1.0, 1.0)]
+    ahead = [np.column_stack([np.linspace(-3, 3, 61), np.zeros(61)]),  # through threat 0
+             np.array([[10.0, 2.5], [10.0, 4.0]])]  # passes above threat 1
+    news = {2: "update", 0: "popup", 1: "popup"}
+    assert policy.threats_hit(news, ahead, discs) == [0]
+    assert policy.threats_hit({1: "popup"}, ahead, discs) == []
+    assert policy.threats_hit(news, [], discs) == []  # nobody flying
+    assert ReplanPolicy.of(builtin_scenario("paper_three_uav").simulation).interval_s == 5.0
+    assert not ReplanPolicy(enabled=False).enabled
+
+
+def test_mission_without_replanning_flies_the_preplan(paper):
+    still = simulate(_scenario("paper_three_uav"), replan=False)
+    assert still.replans == 0 and paper.replans >= 1
+    assert any(e.kind == "detect" for e in still.events)
+    pre = still.plans[0].plan
+    for u in still.uavs:
+        assert u.arrival_s == pytest.approx(pre.uav(u.id).arrival_s)
