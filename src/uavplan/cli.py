@@ -12,6 +12,7 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
+from .planners import PLANNER_NAMES
 from .scenario import BUILTIN_SCENARIOS, Scenario, ScenarioError, load_scenario
 
 app = typer.Typer(
@@ -135,7 +136,8 @@ def print_plan(plan, console: Console = out) -> None:
 
 Algorithm = Annotated[
     str | None,
-    typer.Option("--algorithm", "-a", help="aco, exact, prioritized or ant-system."),
+    typer.Option("--algorithm", "-a",
+                 help=f"{', '.join(PLANNER_NAMES[:-1])} or {PLANNER_NAMES[-1]}."),
 ]
 Seed = Annotated[int | None, typer.Option("--seed", help="Random seed (default: the scenario's).")]
 Threads = Annotated[int | None, typer.Option("--threads", help="Threads for the colonies.")]

@@ -25,6 +25,7 @@ from matplotlib.patches import Circle, Patch, Rectangle
 from matplotlib.ticker import MaxNLocator
 
 from .outputs import flown_km, is_mission, plans_of, scenario_of, threats_at
+from .results import create_beside
 
 __all__ = [
     "FIGURES",
@@ -629,11 +630,8 @@ def animate(
     n = frame_count(data, frames)
     fps = DEFAULT_FPS if fps is None else int(fps)
     replay = _Replay(data, dpi)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=suffix)
+    fd, tmp = create_beside(path, suffix)
     os.close(fd)
-    umask = os.umask(0)
-    os.umask(umask)
-    os.chmod(tmp, 0o666 & ~umask)
     try:
         sink = (_GifSink(replay.fig, fps) if suffix == ".gif"
                 else _Mp4Sink(replay.fig, fps, tmp, dpi))

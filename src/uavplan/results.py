@@ -341,8 +341,9 @@ def dumps(data: dict) -> str:
                         text) + "\n"
 
 
-def _create_beside(path: Path) -> tuple[int, Path]:
-    """A new, empty temporary file in ``path``'s folder, opened for writing.
+def create_beside(path: Path, suffix: str = ".tmp") -> tuple[int, Path]:
+    """A new, empty temporary file in ``path``'s folder (its name ends in ``suffix``),
+    opened for writing: ``(file descriptor, path)``.
 
     It is created with mode 0o666, which the process's umask reduces as for any new file
     (``tempfile.mkstemp`` would make it owner-only, and reading the umask means setting
@@ -350,7 +351,7 @@ def _create_beside(path: Path) -> tuple[int, Path]:
     """
     folder = path.parent
     for _ in range(100):
-        tmp = folder / f".{path.name}.{secrets.token_hex(6)}.tmp"
+        tmp = folder / f".{path.name}.{secrets.token_hex(6)}{suffix}"
         try:
             return os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666), tmp
         except FileExistsError:
@@ -364,7 +365,7 @@ def write_atomic(path: str | Path, content: str | bytes) -> None:
     """Write a file atomically (temp file, fsync, rename); the old file stays until then."""
     path = Path(path)
     mode = "wb" if isinstance(content, bytes) else "w"
-    fd, tmp = _create_beside(path)
+    fd, tmp = create_beside(path)
     try:
         with os.fdopen(fd, mode) as fh:
             fh.write(content)
