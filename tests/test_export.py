@@ -41,30 +41,37 @@ def test_kilometres_map_to_geodetic_and_back_at_the_origin_altitude():
 
 
 @pytest.mark.parametrize("which", ["result_data", "mission_data", "hand_mission_data"])
-def test_wpl_missions_load_in_pymavlink_and_map_back_to_the_planned_km(
+def test_final_wpl_missions_load_in_pymavlink_and_map_back_to_the_last_plan(
     which, request, tmp_path
 ):
     data = request.getfixturevalue(which)
     origin = scenario_of(data).origin
-    written = export.export_files(data, "wpl", tmp_path)
+    written = export.export_files(data, "wpl", tmp_path, plan="final")
     finals = final_plans(data)
-    assert sorted(p.name for p in written) == sorted(f"{uid}.waypoints" for uid in finals)
+    assert sorted(p.name for p in written) == sorted(f"{uid}.final.waypoints" for uid in finals)
     for (_, u), (path, text) in zip(finals.values(), written.items(), strict=True):
         path.write_text(text)
         loader = mavwp.MAVWPLoader()
         n = loader.load(str(path))
         items = [loader.wp(i) for i in range(n)]
-        assert items[0].command == export.MAV_CMD_NAV_WAYPOINT and items[0].current == 1
+        sc = {v.id: v for v in scenario_of(data).uavs}[u["id"]]
+        home = items[0]
+        assert home.command == export.MAV_CMD_NAV_WAYPOINT and home.current == 1
+        # home is the launch point, also for a plan that starts in mid-air
+        assert _enu_km([home.x], [home.y], origin.alt_m, origin)[0] == pytest.approx(
+            sc.start_km, abs=1e-6)
+        assert home.z == 0 and home.frame == export.MAV_FRAME_GLOBAL_RELATIVE_ALT
         speed = [w for w in items if w.command == export.MAV_CMD_DO_CHANGE_SPEED]
-        assert len(speed) == 1 and speed[0].seq == 1
+        assert len(speed) == 1 and speed[0].seq == 2  # after the plan's first waypoint
         assert speed[0].param1 == 1 and speed[0].param2 == pytest.approx(u["speed_mps"], 1e-9)
         nav = [w for w in items[1:] if w.command == export.MAV_CMD_NAV_WAYPOINT]
-        got = _enu_km([w.x for w in nav], [w.y for w in nav], [w.z for w in nav], origin)
+        got = _enu_km([w.x for w in nav], [w.y for w in nav], origin.alt_m, origin)
         want = merge_collinear(u["waypoints_km"])
         assert got.shape == want.shape
         assert np.abs(got - want).max() * 1000 < 1.0  # metres
-        assert all(w.z == origin.alt_m and w.frame == 0 for w in nav)
-        sc = {v.id: v for v in scenario_of(data).uavs}[u["id"]]
+        # heights above home, at the default flight height
+        assert all(w.z == 100.0 and w.frame == export.MAV_FRAME_GLOBAL_RELATIVE_ALT
+                   for w in nav)
         assert got[-1] == pytest.approx(sc.target_km, abs=1e-6)  # exact ends included
         if which == "result_data":  # a replan starts where the UAV leaves its old path
             assert got[0] == pytest.approx(sc.start_km, abs=1e-6)
@@ -79,10 +86,11 @@ def test_holding_loops_become_one_loiter_turns_item(result_data, clockwise, side
     if clockwise is not None:
         u["hold"]["clockwise"] = clockwise
     origin = scenario_of(data).origin
-    lines = export.wpl_text(u, origin).splitlines()[1:]
+    lines = export.wpl_text(data, u["id"]).splitlines()[1:]
     rows = [ln.split("\t") for ln in lines]
     loiter = [r for r in rows if int(r[3]) == export.MAV_CMD_NAV_LOITER_TURNS]
-    assert len(loiter) == 1 and int(loiter[0][0]) == 2
+    # home, the start (where the loops are flown), the speed, then the loops
+    assert len(loiter) == 1 and int(loiter[0][0]) == 3
     turns, radius_m = float(loiter[0][4]), float(loiter[0][6])
     # MAVLink: a negative radius loiters counter-clockwise, as the smoother flies by default
     assert turns == 2 and radius_m == -side * 1500.0
@@ -105,30 +113,40 @@ def test_qgc_plan_has_the_speed_item_and_the_same_waypoints(result_data, tmp_pat
         items = m["items"]
         assert [it["doJumpId"] for it in items] == list(range(1, len(items) + 1))
         assert all(it["type"] == "SimpleItem" and len(it["params"]) == 7 for it in items)
-        assert items[0]["command"] == 178 and items[0]["params"][:2] == [1, u["speed_mps"]]
+        assert items[1]["command"] == 178 and items[1]["params"][:2] == [1, u["speed_mps"]]
         wps = [it for it in items if it["command"] == 16]
-        assert all(it["Altitude"] == origin.alt_m and it["AltitudeMode"] == 2 for it in wps)
+        assert all(it["Altitude"] == 100.0 and it["AltitudeMode"] == 1 and it["frame"] == 3
+                   for it in wps)  # relative to home
         got = _enu_km([it["params"][4] for it in wps], [it["params"][5] for it in wps],
-                      [it["params"][6] for it in wps], origin)
+                      origin.alt_m, origin)
         assert np.abs(got - merge_collinear(u["waypoints_km"])).max() * 1000 < 1.0
-        home = m["plannedHomePosition"]
-        assert home == [wps[0]["params"][4], wps[0]["params"][5], origin.alt_m]
+        home = m["plannedHomePosition"]  # AMSL, unknown without a DEM
+        assert home == [wps[0]["params"][4], wps[0]["params"][5], 0.0]
 
 
-def test_geojson_has_a_linestring_per_uav_and_a_polygon_per_threat(mission_data):
-    gj = export.geojson(mission_data)
+@pytest.mark.parametrize("plan", ["flown", "final"])
+def test_geojson_has_a_trajectory_per_uav_and_a_polygon_per_threat(mission_data, plan):
+    gj = export.geojson(mission_data, plan)
     origin = scenario_of(mission_data).origin
-    assert gj["type"] == "FeatureCollection"
-    lines = [f for f in gj["features"] if f["geometry"]["type"] == "LineString"]
+    assert gj["type"] == "FeatureCollection" and gj["properties"]["plan"] == plan
+    lines = [f for f in gj["features"] if f["properties"]["kind"] == "trajectory"]
     polys = [f for f in gj["features"] if f["geometry"]["type"] == "Polygon"]
     finals = final_plans(mission_data)
+    starts = {u.id: u.start_km for u in scenario_of(mission_data).uavs}
     assert [f["properties"]["id"] for f in lines] == list(finals)
-    for f, (plan, u) in zip(lines, finals.values(), strict=True):
+    for f, (plan_, u) in zip(lines, finals.values(), strict=True):
         p = f["properties"]
-        assert p["speed_mps"] == u["speed_mps"] and p["eta_s"] == plan["eta_s"]
-        lon, lat = np.asarray(f["geometry"]["coordinates"]).T  # RFC 7946: [lon, lat]
+        assert p["speed_mps"] == u["speed_mps"] and p["eta_s"] == plan_["eta_s"]
+        lon, lat, h = np.asarray(f["geometry"]["coordinates"]).T  # RFC 7946: [lon, lat]
+        assert np.all(h == 100.0)  # height above home
         got = _enu_km(lat, lon, origin.alt_m, origin)
-        assert np.abs(got - np.asarray(u["smoothed_km"])).max() * 1000 < 1.0
+        if plan == "final":
+            assert np.abs(got - np.asarray(u["smoothed_km"])).max() * 1000 < 1.0
+        else:  # the pre-plan up to the replan, then the replan
+            assert got[0] == pytest.approx(starts[p["id"]], abs=1e-6)
+            assert [leg["plan"] for leg in p["legs"]] == [0, 1]
+            assert np.abs(got[-len(u["smoothed_km"]):] - np.asarray(u["smoothed_km"])).max(
+                ) * 1000 < 1.0
     assert len(polys) == len(mission_data["threats"])  # the pop-up was met: it is there
     for f in polys:
         ring = np.asarray(f["geometry"]["coordinates"][0])
@@ -184,7 +202,10 @@ def test_a_uav_without_a_speed_cannot_be_exported_as_a_mission(result_data, tmp_
     for fmt in ("wpl", "qgc-plan", "csv"):
         with pytest.raises(ScenarioError, match="UAV-2"):
             export.export_files(data, fmt, tmp_path / "x")
-    assert export.geojson(data)["features"][1]["properties"]["speed_mps"] is None
+    drawn = {f["properties"]["id"]: f for f in export.geojson(data)["features"]
+             if f["properties"]["kind"] == "trajectory"}
+    assert drawn["UAV-2"]["properties"]["speed_mps"] is None  # drawn, without heights
+    assert len(drawn["UAV-2"]["geometry"]["coordinates"][0]) == 2
 
 
 def test_uav_ids_become_safe_distinct_file_names():
@@ -197,8 +218,8 @@ def test_uav_ids_become_safe_distinct_file_names():
 
 def test_export_command_writes_each_format(tmp_path, files):
     mission = str(files / "mission.json")
-    for fmt, out in (("geojson", "m.geojson"), ("csv", "m.csv"), ("wpl", "wpl"),
-                     ("qgc-plan", "plans")):
+    for fmt, out in (("geojson", "m.geojson"), ("csv", "m.csv"), ("kml", "m.kml"),
+                     ("wpl", "wpl"), ("qgc-plan", "plans")):
         res = runner.invoke(app, ["export", mission, "--format", fmt, "--out",
                                   str(tmp_path / out)])
         assert res.exit_code == 0, res.output
@@ -229,8 +250,8 @@ def test_export_command_refuses_to_overwrite_without_force(tmp_path, files):
 def test_export_command_rejects_bad_input_and_unknown_formats(tmp_path, files):
     (tmp_path / "scenario.json").write_text(json.dumps({"region": {}}))
     cases = [
-        (["export", str(files / "result.json"), "-f", "kml", "--out", str(tmp_path / "o")],
-         "--format: 'kml' is not one of geojson, csv, wpl, qgc-plan"),
+        (["export", str(files / "result.json"), "-f", "kmz", "--out", str(tmp_path / "o")],
+         "--format: 'kmz' is not one of geojson, csv, kml, wpl, qgc-plan"),
         (["export", str(tmp_path / "scenario.json"), "-f", "csv", "--out",
           str(tmp_path / "o")], "not a uavplan result or mission"),
         (["export", str(files / "result.json"), "-f", "csv", "--out",

@@ -427,29 +427,76 @@ def report(
         out.print(f"wrote {out_path}")
 
 
+ExportPlan = Annotated[str | None, typer.Option(
+    "--plan", help="flown (default): the whole route flown, launch point to target; final: "
+    "the last plan from where it starts, for upload in flight after a replan; pre: the "
+    "pre-plan. For a mission only.")]
+HeightM = Annotated[float | None, typer.Option(
+    "--height-m", help="Flight height above home (the launch point), m (default 100).")]
+Dem = Annotated[Path | None, typer.Option(
+    "--dem", help="GeoTIFF DEM: waypoints are raised to keep --clearance-m above its ground "
+    "(needs uavplan[terrain]).")]
+ClearanceM = Annotated[float | None, typer.Option(
+    "--clearance-m", help="Clearance above the DEM's ground, m (default: --height-m).")]
+
+
 @app.command()
 @_guard
 def export(
     input_path: InputFile,
     fmt: Annotated[str, typer.Option("--format", "-f",
-                                     help="geojson, csv, wpl or qgc-plan.")],
+                                     help="geojson, csv, kml, wpl or qgc-plan.")],
     out_path: Annotated[Path, typer.Option(
-        "--out", "-o", help="File (geojson, csv) or folder of one file per UAV (wpl, qgc-plan)."
+        "--out", "-o",
+        help="File (geojson, csv, kml) or folder of one file per UAV (wpl, qgc-plan)."
     )],
+    plan: ExportPlan = None,
+    height_m: HeightM = None,
+    dem: Dem = None,
+    clearance_m: ClearanceM = None,
     force: Force = False,
     quiet: Quiet = False,
 ) -> None:
-    """Export the final plans as GeoJSON, CSV or MAVLink missions (QGC WPL 110, .plan)."""
-    from .export import FOLDER_FORMATS, FORMATS, export_files
+    """Export each UAV's route as GeoJSON, CSV, KML or MAVLink missions (QGC WPL 110, .plan)."""
+    from .export import FOLDER_FORMATS, FORMATS, PLANS, Heights, export_files
+    from .outputs import is_mission
+    from .terrain import Terrain
 
     if fmt not in FORMATS:
         raise UsageError(f"--format: {fmt!r} is not one of {', '.join(FORMATS)}")
+    if plan is not None and plan not in PLANS:
+        raise UsageError(f"--plan: {plan!r} is not one of {', '.join(PLANS)}")
+    if height_m is not None and not 0 < height_m <= 20_000:
+        raise UsageError(f"--height-m: {height_m:g} is outside (0, 20000] m")
+    if clearance_m is not None and not 0 <= clearance_m <= 20_000:
+        raise UsageError(f"--clearance-m: {clearance_m:g} is outside [0, 20000] m")
+    if clearance_m is not None and dem is None:
+        raise UsageError("--clearance-m: a clearance above the ground needs --dem")
+    given = [f for f, v in (("--height-m", height_m), ("--dem", dem)) if v is not None]
+    if given and fmt in ("csv", "kml"):
+        raise UsageError(f"{given[0]}: the {fmt} export has no heights "
+                         "(heights go into wpl, qgc-plan and geojson)")
     data = _read_output(input_path)
+    if plan in ("final", "pre") and not is_mission(data):
+        raise UsageError(f"--plan {plan}: {input_path} is a plan result (one plan), not a "
+                         "mission; --plan final and pre choose among a mission's plans")
     if fmt in FOLDER_FORMATS:
         _check_folder(out_path)
     else:
         _check_out(out_path, force)
-    files = export_files(data, fmt, out_path)
+    terrain = None
+    if dem is not None:
+        try:
+            terrain = Terrain.open(dem)
+        except ScenarioError as e:
+            raise UsageError(f"--dem: {e}") from None
+    heights = Heights(100.0 if height_m is None else height_m, terrain, clearance_m)
+    try:
+        files = export_files(data, fmt, out_path, plan=plan or "flown", heights=heights)
+    except ScenarioError as e:
+        if terrain is not None and str(dem) in str(e):
+            raise UsageError(f"--dem: {e}") from None
+        raise
     _write_files(files, force)
     if not quiet:
         out.print(f"wrote {', '.join(str(p) for p in files)}")
