@@ -458,6 +458,8 @@ def export(
     quiet: Quiet = False,
 ) -> None:
     """Export each UAV's route as GeoJSON, CSV, KML or MAVLink missions (QGC WPL 110, .plan)."""
+    from rich.markup import escape
+
     from .export import FOLDER_FORMATS, FORMATS, PLANS, Heights, export_files
     from .outputs import is_mission
     from .terrain import Terrain
@@ -488,14 +490,14 @@ def export(
     if dem is not None:
         try:
             terrain = Terrain.open(dem)
-        except ScenarioError as e:
-            raise UsageError(f"--dem: {e}") from None
+        except ScenarioError as e:  # escaped: the error line is printed as rich markup
+            raise UsageError(escape(f"--dem: {e}")) from None
     heights = Heights(100.0 if height_m is None else height_m, terrain, clearance_m)
     try:
         files = export_files(data, fmt, out_path, plan=plan or "flown", heights=heights)
     except ScenarioError as e:
         if terrain is not None and str(dem) in str(e):
-            raise UsageError(f"--dem: {e}") from None
+            raise UsageError(escape(f"--dem: {e}")) from None
         raise
     _write_files(files, force)
     if not quiet:

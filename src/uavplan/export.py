@@ -283,14 +283,20 @@ def _need_speed(uid: str, legs: list[Leg]) -> None:
                             f"{bad.status!r}); nothing to export")
 
 
-def _track(legs: list[Leg]) -> np.ndarray:
-    """Rows ``t_s, x_km, y_km`` of the whole route's smoothed trajectory."""
-    return np.vstack([leg.track for leg in legs])
+def _track(legs: list[Leg]) -> tuple[np.ndarray, np.ndarray]:
+    """Rows ``t_s, x_km, y_km`` of the whole route's smoothed trajectory (a leg's first
+    row, where the previous one ended, once), and the index of each row's leg."""
+    rows, which = [legs[0].track], [np.zeros(len(legs[0].track), dtype=int)]
+    for k, (a, b) in enumerate(zip(legs[:-1], legs[1:], strict=True), start=1):
+        same = len(a.track) and len(b.track) and np.array_equal(a.track[-1], b.track[0])
+        rows.append(b.track[1:] if same else b.track)
+        which.append(np.full(len(rows[-1]), k))
+    return np.vstack(rows), np.concatenate(which)
 
 
 def _at(legs: list[Leg], t_s: float) -> np.ndarray:
     """Where the route is at mission time ``t_s`` (at its ends before and after)."""
-    tr = _track(legs)
+    tr, _ = _track(legs)
     return np.array([np.interp(t_s, tr[:, 0], tr[:, 1]), np.interp(t_s, tr[:, 0], tr[:, 2])])
 
 
@@ -469,7 +475,7 @@ def _fence(data: dict, legs: list[Leg]) -> tuple[dict, dict]:
     lat, lon = to_geodetic(corners, sc.origin)
     threats = _known_threats(data, legs)
     centres = to_geodetic(np.array([t["center_km"] for t in threats]).reshape(-1, 2), sc.origin)
-    xy = _track(legs)[:, 1:]
+    xy = _track(legs)[0][:, 1:]
     fence = {
         "circles": [{"circle": {"center": [float(a), float(b)],
                                 "radius": t["radius_km"] * 1000.0},
@@ -552,9 +558,11 @@ def _along_heights(legs: list[Leg], m: dict) -> np.ndarray:
     stops, h = m["stops"], m["stop_heights_m"]
     wps = [i for i, s in enumerate(stops) if s["hold"] is None]
     pairs = list(zip(wps[:-1], wps[1:], strict=True))
-    out = []
-    for leg in legs:
-        xy = leg.track[:, 1:]
+    track, which = _track(legs)
+    z = np.empty(len(track))
+    for k, leg in enumerate(legs):
+        rows = which == k
+        xy = track[rows, 1:]
         mine = [(i, j) for i, j in pairs if stops[j]["leg"] is leg] or pairs
         if mine:
             a = np.array([stops[i]["at_km"] for i, _ in mine])
@@ -562,17 +570,16 @@ def _along_heights(legs: list[Leg], m: dict) -> np.ndarray:
             u = np.clip(np.einsum("pkd,kd->pk", xy[:, None, :] - a, seg)
                         / np.maximum(np.sum(seg**2, axis=1), 1e-300), 0.0, 1.0)
             gap = np.linalg.norm(a + u[..., None] * seg - xy[:, None, :], axis=2)
-            k = np.argmin(gap, axis=1)
-            ha, hb = h[[i for i, _ in mine]][k], h[[j for _, j in mine]][k]
-            z = ha + u[np.arange(len(xy)), k] * (hb - ha)
+            near = np.argmin(gap, axis=1)
+            ha, hb = h[[i for i, _ in mine]][near], h[[j for _, j in mine]][near]
+            z[rows] = ha + u[np.arange(len(xy)), near] * (hb - ha)
         else:
-            z = np.full(len(xy), h[wps[0]])
+            z[rows] = h[wps[0]]
         if leg.hold:
             loiter = next(i for i, s in enumerate(stops) if s["leg"] is leg and s["hold"])
-            looping = leg.track[:, 0] < leg.t0_s + _hold_km(leg.hold) * 1000.0 / leg.speed_mps
-            z = np.where(looping, h[loiter], z)
-        out.append(z)
-    return np.concatenate(out)
+            looping = track[rows, 0] < leg.t0_s + _hold_km(leg.hold) * 1000.0 / leg.speed_mps
+            z[rows] = np.where(looping, h[loiter], z[rows])
+    return z
 
 
 def geojson(data: dict, plan: str = "flown", heights: Heights | None = None) -> dict:
@@ -594,7 +601,7 @@ def geojson(data: dict, plan: str = "flown", heights: Heights | None = None) -> 
     origin = sc.origin
     features = []
     for uid, legs in routes(data, plan).items():
-        xy = _track(legs)[:, 1:]
+        xy = _track(legs)[0][:, 1:]
         if len(xy) < 2:
             continue
         flyable = all(leg.speed_mps and len(leg.corners_km) for leg in legs)
@@ -684,7 +691,7 @@ def _sampled(uid: str, legs: list[Leg], dt_s: float) -> np.ndarray:
                             f"at dt_s {dt_s:g}")
     t = np.arange(t0, t_end, dt_s)
     t = np.append(t, t_end) if len(t) == 0 or t_end - t[-1] > 1e-9 else t
-    tr = _track(legs)
+    tr, _ = _track(legs)
     starts = np.array([leg.t0_s for leg in legs])
     speed = np.array([leg.speed_mps for leg in legs])[
         np.clip(np.searchsorted(starts, t, side="right") - 1, 0, len(legs) - 1)]
@@ -735,7 +742,7 @@ def kml_text(data: dict, plan: str = "flown") -> str:
     origin = sc.origin
     tracks, positions = [], []
     for uid, legs in routes(data, plan).items():
-        xy = _track(legs)[:, 1:]
+        xy = _track(legs)[0][:, 1:]
         if len(xy) >= 2:
             line = geometry.LineString(geometry=geo.LineString(_lonlat(xy, origin)),
                                        tessellate=True,

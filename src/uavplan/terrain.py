@@ -87,7 +87,7 @@ class Terrain:
         try:
             with rio.open(self.path) as ds:
                 xs, ys = rio.warp.transform("EPSG:4326", ds.crs, lon.tolist(), lat.tolist())
-                col_f, row_f = ~ds.transform * (np.asarray(xs), np.asarray(ys))
+                col_f, row_f = ~ds.transform @ (np.asarray(xs), np.asarray(ys))
                 rows, cols = np.floor(row_f), np.floor(col_f)
                 out = ~((rows >= 0) & (rows < ds.height) & (cols >= 0) & (cols < ds.width))
                 if out.any():
