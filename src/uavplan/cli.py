@@ -430,12 +430,12 @@ def report(
 ExportPlan = Annotated[str | None, typer.Option(
     "--plan", help="flown (default): the whole route flown, launch point to target; final: "
     "the last plan from where it starts, for upload in flight after a replan; pre: the "
-    "pre-plan. For a mission only.")]
+    "pre-plan (final and pre: missions only).")]
 HeightM = Annotated[float | None, typer.Option(
     "--height-m", help="Flight height above home (the launch point), m (default 100).")]
 Dem = Annotated[Path | None, typer.Option(
     "--dem", help="GeoTIFF DEM: waypoints are raised to keep --clearance-m above its ground "
-    "(needs uavplan[terrain]).")]
+    "(needs uavplan\\[terrain]).")]
 ClearanceM = Annotated[float | None, typer.Option(
     "--clearance-m", help="Clearance above the DEM's ground, m (default: --height-m).")]
 
