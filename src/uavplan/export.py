@@ -336,22 +336,26 @@ class Heights:
 _MAX_ACROSS = 41
 
 
+def _across(half_km: float, step_km: float) -> np.ndarray:
+    """Lateral offsets of a corridor's samples, about every ``step_km``."""
+    n = min(int(math.ceil(2 * half_km / step_km)) + 1, _MAX_ACROSS)
+    return np.linspace(-half_km, half_km, n)
+
+
 def _corridor(a, b, half_km: float, step_km: float) -> np.ndarray:
     """Points every ``step_km`` over the band within ``half_km`` of segment ``a``-``b``."""
     d = np.asarray(b, dtype=float) - a
     length = float(np.hypot(*d))
     normal = np.array([-d[1], d[0]]) / length if length > 0 else np.zeros(2)
     along = np.linspace(0.0, 1.0, int(math.ceil(length / step_km)) + 1)
-    across = np.linspace(-half_km, half_km, min(int(math.ceil(2 * half_km / step_km)) + 1,
-                                                _MAX_ACROSS))
+    across = _across(half_km, step_km)
     return (a + along[:, None, None] * d + across[None, :, None] * normal).reshape(-1, 2)
 
 
 def _ring(hold: Hold, half_km: float, step_km: float) -> np.ndarray:
     """Points every ``step_km`` over the band within ``half_km`` of a holding circle."""
     ang = np.linspace(0.0, 2 * np.pi, int(math.ceil(2 * np.pi * hold.radius_km / step_km)) + 1)
-    r = np.maximum(hold.radius_km + np.linspace(-half_km, half_km, min(
-        int(math.ceil(2 * half_km / step_km)) + 1, _MAX_ACROSS)), 0.0)
+    r = np.maximum(hold.radius_km + _across(half_km, step_km), 0.0)
     unit = np.column_stack([np.cos(ang), np.sin(ang)])
     return (np.asarray(hold.centre_km) + r[None, :, None] * unit[:, None, :]).reshape(-1, 2)
 
