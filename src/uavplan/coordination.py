@@ -423,6 +423,7 @@ def decide(
     eta: str = "cheapest",
     seeds: list[list[int]] = (),
     conflict_cost: float = math.inf,
+    conflicts: np.ndarray | None = None,
 ) -> Decision:
     """Choose the team ETA ``T_a``, a candidate and a speed per UAV (Eqs. 4-8).
 
@@ -438,14 +439,16 @@ def decide(
     holding loops an empty ``S`` gives ``NO_SIMULTANEOUS_ARRIVAL``. ``seeds`` are
     whole assignments (one option index per UAV) the search starts from. With a finite
     ``conflict_cost`` the ``cheapest`` rule weighs each shared node at that cost instead
-    of avoiding shared nodes at any price.
+    of avoiding shared nodes at any price. ``conflicts``, when given, replaces the shared
+    nodes: ``conflicts[p, q]`` counts the conflicts of options ``p`` and ``q`` (numbered
+    UAV by UAV, options in order) of two different UAVs (space-time separation).
     """
     n = len(options)
     live = [i for i in range(n) if options[i]]
     if len(live) < n:
         return _without_infeasible(live, options, speeds_mps, hold_radius_km, offsets_s,
                                    starts, targets, allow_hold, fuel_weight, eta, seeds,
-                                   conflict_cost)
+                                   conflict_cost, conflicts)
     direct, reach = _arrivals(options, speeds_mps, hold_radius_km, offsets_s, allow_hold)
     windows = [union(w) for w in direct]
     common = _intersect_all(windows)
@@ -465,7 +468,7 @@ def decide(
             return min(max(o.length_km * 1000.0 / flight, vmin), vmax), None
         return _hold_plan(o, vmin, vmax, hold_radius_km[i], flight)
 
-    conf = _conflict_matrix(options, starts, targets)
+    conf = _conflict_matrix(options, starts, targets) if conflicts is None else conflicts
     chosen, t = _search(timing, conf, reachable[0][0], earliest=eta == "earliest",
                         seeds=seeds, conflict_cost=conflict_cost)
     speeds: list[float | None] = []
@@ -485,7 +488,8 @@ def decide(
 
 
 def _without_infeasible(live, options, speeds_mps, hold_radius_km, offsets_s, starts, targets,
-                        allow_hold, fuel_weight, eta, seeds, conflict_cost) -> Decision:
+                        allow_hold, fuel_weight, eta, seeds, conflict_cost,
+                        conflicts) -> Decision:
     """Coordinate the UAVs that have candidates; the others get no choice."""
     n = len(options)
     if not live:
@@ -495,10 +499,14 @@ def _without_infeasible(live, options, speeds_mps, hold_radius_km, offsets_s, st
     def pick(values):
         return [values[i] for i in live]
 
+    if conflicts is not None:
+        rows = np.concatenate([first + np.arange(len(options[i]))
+                               for i, first in zip(live, _first(options)[live], strict=True)])
+        conflicts = conflicts[np.ix_(rows, rows)]
     sub = decide(pick(options), pick(speeds_mps), pick(hold_radius_km), pick(offsets_s),
                  pick(starts), pick(targets), allow_hold, fuel_weight, eta,
                  [pick(s) for s in seeds if all(s[i] is not None for i in live)],
-                 conflict_cost)
+                 conflict_cost, conflicts)
 
     def spread(values, empty):
         out = [empty] * n
