@@ -2,8 +2,9 @@
 
 Hypothesis draws random YAML/JSON trees, and valid scenarios with one field replaced by
 an out-of-range number, a wrong type, a huge or tiny value or a unicode string. Every
-example must either validate or raise ScenarioError with one line; through the CLI,
-exit status 2, no traceback and no output file.
+example must either validate or raise ScenarioError with one line per problem (at most
+MAX_ERRORS, and one saying how many more), each naming the file; through the CLI, exit
+status 2, one ``error:`` line each, no traceback and no output file.
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ from hypothesis import strategies as st
 from typer.testing import CliRunner
 
 from uavplan.cli import app
-from uavplan.scenario import Scenario, ScenarioError, parse_scenario
+from uavplan.scenario import MAX_ERRORS, Scenario, ScenarioError, parse_scenario
 
 VALID = {
     "name": "fuzz",
@@ -90,8 +91,11 @@ def _check(data) -> Scenario | None:
     try:
         return parse_scenario(data, "fuzz.yaml")
     except ScenarioError as e:
-        text = str(e)
-        assert text.startswith("fuzz.yaml") and "\n" not in text and len(text) < 400
+        lines = str(e).split("\n")
+        assert 1 <= len(lines) <= MAX_ERRORS + 1
+        assert len(set(lines)) == len(lines)  # no problem told twice
+        for line in lines:
+            assert line.startswith("fuzz.yaml: ") and 11 < len(line) < 400, line
         return None
 
 
@@ -131,7 +135,9 @@ def test_cli_plan_on_fuzzed_files(tmp_path, data, as_json):
     assert result.exit_code in (0, 2), result.output
     assert "Traceback" not in result.output
     if result.exit_code == 2:
-        assert result.output.startswith("error: ") and result.output.count("\n") == 1
+        lines = result.output.splitlines()
+        assert 1 <= len(lines) <= MAX_ERRORS + 1
+        assert all(line.startswith(f"error: {src}: ") for line in lines), lines
         assert not out.exists()
     else:
         assert json.loads(out.read_text())["format"] == "uavplan-result/1"

@@ -10,27 +10,56 @@ from typing import Annotated
 
 import typer
 from rich.console import Console
+from rich.markup import escape
 from rich.table import Table
+from rich.text import Text
 
 from .scenario import BUILTIN_SCENARIOS, Scenario, ScenarioError, load_scenario
 
+# plain help (click's): rich's help shows flags as taking a <bool> and reads [...] in help
+# texts as markup
 app = typer.Typer(
     add_completion=False,
     no_args_is_help=True,
     pretty_exceptions_enable=False,
+    rich_markup_mode=None,
     help="Coordinated multi-UAV trajectory planning and replanning (Max-Min ACO).",
 )
-out = Console(highlight=False)
-err = Console(stderr=True, highlight=False)
+# what is printed comes from files and users: no markup, no :emoji: codes, no highlighting
+out = Console(highlight=False, markup=False, emoji=False)
+err = Console(stderr=True, highlight=False, markup=False, emoji=False)
 
 
 class UsageError(Exception):
     """Bad input: reported as one line, exit status 2."""
 
 
-def _fail(message: str) -> None:
-    err.print(f"[bold red]error:[/] {message}", markup=True, soft_wrap=True)
-    raise typer.Exit(2)
+def _fail(message: str, status: int = 2) -> None:
+    """Print each line of ``message`` as an ``error:`` line and exit with ``status``."""
+    for line in message.splitlines() or [""]:
+        err.print(f"[bold red]error:[/] {escape(line)}", markup=True, soft_wrap=True)
+    raise typer.Exit(status)
+
+
+def _warn(text: str) -> None:
+    err.print(f"warning: {text}", soft_wrap=True)
+
+
+def _version(value: bool) -> None:
+    if value:
+        from importlib.metadata import version
+
+        print(f"uavplan {version('uavplan')}")
+        raise typer.Exit()
+
+
+@app.callback()
+def _main(
+    version: Annotated[bool, typer.Option(
+        "--version", callback=_version, is_eager=True, help="Print the version and exit.")
+    ] = False,
+) -> None:
+    """Coordinated multi-UAV trajectory planning and replanning (Max-Min ACO)."""
 
 
 def _guard(fn):
@@ -73,7 +102,7 @@ def _check_out(path: Path, force: bool) -> None:
 def _load(path: str) -> Scenario:
     scenario = load_scenario(path)
     for w in scenario.warnings():
-        err.print(f"warning: {w}")
+        _warn(w)
     return scenario
 
 
@@ -103,9 +132,14 @@ def _fmt(x, spec=".1f") -> str:
     return "-" if x is None else format(x, spec)
 
 
+def _plain(*cells) -> list[Text]:
+    """Table cells shown as written, whatever the console's markup setting."""
+    return [Text(str(c)) for c in cells]
+
+
 def print_plan(plan, console: Console = out) -> None:
-    """A short table of a team plan."""
-    table = Table(title=f"{plan.scenario} — {plan.planner}, seed {plan.seed}")
+    """A short table of a team plan (its warnings are printed by :func:`_plan_warnings`)."""
+    table = Table(title=Text(f"{plan.scenario} — {plan.planner}, seed {plan.seed}"))
     for col in ("UAV", "status", "length km", "flown km", "cost", "speed m/s", "arrival s",
                 "turn r km"):
         table.add_column(col, justify="left" if col in ("UAV", "status") else "right")

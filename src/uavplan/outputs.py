@@ -237,7 +237,7 @@ def check_output(data: object, source: str = "input") -> dict:
         )
     if "scenario_data" not in data:
         raise ScenarioError(f"{source}: missing key 'scenario_data'")
-    sc = parse_scenario(data["scenario_data"], f"{source}: scenario_data")
+    sc = parse_scenario(data["scenario_data"], f"{source}: scenario_data", max_errors=1)
     model = _Result if fmt == RESULT_FORMAT else _Mission
     try:
         checked = model.model_validate(data)

@@ -1,9 +1,17 @@
-"""Scenario file models (SPEC §8): validation happens here, once, at the boundary."""
+"""Scenario file models: validation happens here, once, at the boundary.
+
+Every point of a scenario (``start_km``, ``target_km``, ``center_km``) may be given in
+degrees instead (``start_latlon: [lat_deg, lon_deg]``, ...): it is converted to local km
+through the scenario's ``origin`` while the file is validated, so that a validated
+:class:`Scenario` holds km only.
+"""
 
 from __future__ import annotations
 
+import difflib
 import json
 import math
+import typing
 from importlib import resources
 from pathlib import Path
 from typing import Annotated, Literal
@@ -13,7 +21,9 @@ from pydantic import (
     BaseModel,
     ConfigDict,
     Field,
+    TypeAdapter,
     ValidationError,
+    ValidationInfo,
     field_validator,
     model_validator,
 )
@@ -32,8 +42,14 @@ __all__ = [
     "Origin",
     "Scenario",
     "load_scenario",
+    "parse_scenario",
+    "read_tree",
+    "describe_error",
+    "describe_errors",
     "builtin_scenario",
     "BUILTIN_SCENARIOS",
+    "LATLON_DECIMALS",
+    "MAX_ERRORS",
 ]
 
 
@@ -42,12 +58,43 @@ MAX_NODES = 2_000_000
 MAX_PLANNER_GIB = 8.0
 
 
+#: Kilometres converted from ``*_latlon`` points are rounded to this many decimals (1e-9 km,
+#: a micrometre): the round trip km -> lat/lon -> km is exact for points written in km with
+#: at most 9 decimals (its error is below 1e-11 km over regions of 1000 km).
+LATLON_DECIMALS = 9
+
+#: At most this many validation errors of one file are reported.
+MAX_ERRORS = 10
+
+
 class ScenarioError(ValueError):
-    """A scenario (or another input file) that cannot be used; the message is one line."""
+    """A scenario (or another input file) that cannot be used.
+
+    The message is one line per problem, each naming the file and the field.
+    """
 
 
 PositiveFloat = Annotated[float, Field(gt=0)]
 Point = tuple[float, float]
+LatLon = tuple[Annotated[float, Field(ge=-90, le=90)], Annotated[float, Field(ge=-180, le=180)]]
+_LATLON = TypeAdapter(LatLon, config=ConfigDict(allow_inf_nan=False))
+
+
+def _latlon_field(km: str):
+    return Field(None, exclude=True, description=f"[lat_deg, lon_deg] instead of {km}, "
+                                                 "converted through the scenario's origin")
+
+
+def _either_form(*names: str):
+    """JSON Schema of a model whose points ``name_km`` may be given as ``name_latlon``."""
+
+    def edit(schema: dict) -> None:
+        kms = {f"{n}_km" for n in names}
+        schema["required"] = [r for r in schema.get("required", []) if r not in kms]
+        schema["allOf"] = [{"oneOf": [{"required": [f"{n}_km"]}, {"required": [f"{n}_latlon"]}]}
+                           for n in names]
+
+    return edit
 
 
 class InputModel(BaseModel):
@@ -101,10 +148,33 @@ class Cost(InputModel):
     keep_out_per_km: float = Field(1000.0, ge=0, le=1e9)
 
 
-class Threat(InputModel):
-    """A circular threat: centre, radius and grade (Eq. 2's weight)."""
+class _Points(InputModel):
+    """A model with points ``name_km`` that the file may give as ``name_latlon`` instead.
+
+    :class:`Scenario` converts the lat/lon form before the model is validated; a lat/lon
+    left over means that both forms were given (or that its value is not valid, which
+    the field reports).
+    """
+
+    _POINTS: typing.ClassVar[tuple[str, ...]] = ()
+
+    @model_validator(mode="after")
+    def _one_form(self):
+        both = [n for n in self._POINTS if getattr(self, f"{n}_latlon") is not None]
+        if both:
+            raise ValueError("\n".join(f"{n}_km and {n}_latlon are both given; give one"
+                                       for n in both))
+        return self
+
+
+class Threat(_Points):
+    """A circular threat: centre (or ``center_latlon``), radius and grade (Eq. 2's weight)."""
+
+    model_config = ConfigDict(json_schema_extra=_either_form("center"))
+    _POINTS = ("center",)
 
     center_km: Point
+    center_latlon: LatLon | None = _latlon_field("center_km")
     radius_km: float = Field(gt=0, le=1e5)
     grade: float = Field(1.0, gt=0, le=1e6)
 
@@ -133,12 +203,18 @@ class ThreatUpdate(InputModel):
         return self
 
 
-class Uav(InputModel):
-    """One UAV: start, target, speed range and the smallest turn radius it can fly."""
+class Uav(_Points):
+    """One UAV: start, target (in km or lat/lon), speed range and the smallest turn radius
+    it can fly."""
+
+    model_config = ConfigDict(json_schema_extra=_either_form("start", "target"))
+    _POINTS = ("start", "target")
 
     id: str = Field(min_length=1, max_length=64)
     start_km: Point
+    start_latlon: LatLon | None = _latlon_field("start_km")
     target_km: Point
+    target_latlon: LatLon | None = _latlon_field("target_km")
     speed_mps: tuple[PositiveFloat, PositiveFloat]
     min_turn_radius_km: PositiveFloat = 0.5
 
@@ -211,7 +287,7 @@ class Planner(InputModel):
 
 
 class Simulation(InputModel):
-    """Mission clock step and sensor range (SPEC §6).
+    """Mission clock step and sensor range.
 
     ``replan_interval_s`` is the replanning hysteresis: after a replan the team waits at
     least this long before the next one, and news that arrives meanwhile (any number of
@@ -227,7 +303,8 @@ class Simulation(InputModel):
 
 
 class Origin(InputModel):
-    """Geodetic position of the region's (0, 0) corner, for exports."""
+    """Geodetic position of the region's (0, 0) corner: for points given in lat/lon, and
+    for exports."""
 
     lat_deg: float = Field(47.0, ge=-89, le=89)
     lon_deg: float = Field(8.0, ge=-180, le=180)
@@ -235,7 +312,7 @@ class Origin(InputModel):
 
 
 class Scenario(InputModel):
-    """A whole scenario file (SPEC §8)."""
+    """A whole scenario file."""
 
     name: str = "scenario"
     description: str = ""
@@ -249,33 +326,48 @@ class Scenario(InputModel):
     simulation: Simulation = Simulation()
     origin: Origin = Origin()
 
+    @model_validator(mode="before")
+    @classmethod
+    def _latlon_to_km(cls, data: object, info: ValidationInfo) -> object:
+        """Points given in lat/lon become km; ``info.context["latlon"]`` records which."""
+        if not isinstance(data, dict):
+            return data
+        data, converted = _points_to_km(data)
+        if isinstance(info.context, dict):
+            info.context["latlon"] = converted
+        return data
+
     @model_validator(mode="after")
-    def _consistent(self) -> Scenario:
+    def _consistent(self, info: ValidationInfo) -> Scenario:
+        latlon = (info.context or {}).get("latlon", {})
+        problems = []
         seen: set[str] = set()
+        w, h = self.region.width_km, self.region.height_km
+        region = f"the region [0, {w:g}] x [0, {h:g}]"
         for k, uav in enumerate(self.uavs):
             if uav.id in seen:
-                raise ValueError(f"uavs[{k}].id: duplicate UAV id {uav.id!r}")
+                problems.append(f"uavs[{k}].id: duplicate UAV id {uav.id!r}")
             seen.add(uav.id)
             for field in ("start_km", "target_km"):
                 x, y = getattr(uav, field)
-                if not (0 <= x <= self.region.width_km and 0 <= y <= self.region.height_km):
-                    raise ValueError(
-                        f"uavs[{k}].{field}: {[x, y]} is outside the region "
-                        f"[0, {self.region.width_km}] x [0, {self.region.height_km}]"
-                    )
-        w, h = self.region.width_km, self.region.height_km
+                if not (0 <= x <= w and 0 <= y <= h):
+                    where = ("uavs", k, field)
+                    given = (f"{field.removesuffix('_km')}_latlon: {latlon[where]} is at "
+                             f"{[x, y]} km," if where in latlon else f"{field}: {[x, y]} is")
+                    problems.append(f"uavs[{k}].{given} outside {region}")
         for name, group in (("threats", self.threats), ("popup_threats", self.popup_threats)):
             for k, t in enumerate(group):
                 x, y = t.center_km
                 gap = math.hypot(max(0.0, -x, x - w), max(0.0, -y, y - h))
                 if gap > t.radius_km:
-                    raise ValueError(
-                        f"{name}[{k}].center_km: {[x, y]} with radius_km {t.radius_km:g} "
-                        f"does not reach the region [0, {w:g}] x [0, {h:g}]"
-                    )
+                    where = (name, k, "center_km")
+                    given = (f"center_latlon: {latlon[where]} (at {[x, y]} km)" if where in latlon
+                             else f"center_km: {[x, y]}")
+                    problems.append(f"{name}[{k}].{given} with radius_km {t.radius_km:g} "
+                                    f"does not reach {region}")
         gib = self.planner_memory_gib()
         if gib > MAX_PLANNER_GIB:
-            raise ValueError(
+            problems.append(
                 f"uavs: {len(self.uavs)} UAVs x {self.planner.ants} ants on "
                 f"{self.region.n_nodes} mesh nodes need about {gib:.1f} GiB, more than "
                 f"{MAX_PLANNER_GIB:g}; use fewer UAVs, ants or nodes"
@@ -283,10 +375,10 @@ class Scenario(InputModel):
         n_threats = len(self.threats) + len(self.popup_threats)
         for k, upd in enumerate(self.threat_updates):
             if upd.threat >= n_threats:
-                raise ValueError(
-                    f"threat_updates[{k}].threat: {upd.threat} names no threat "
-                    f"(there are {n_threats})"
-                )
+                problems.append(f"threat_updates[{k}].threat: {upd.threat} names no threat "
+                                f"(there are {n_threats})")
+        if problems:
+            raise ValueError("\n".join(problems))
         return self
 
     def planner_memory_gib(self) -> float:
@@ -315,6 +407,46 @@ class Scenario(InputModel):
         return out
 
 
+#: The points of each list of the file that may be given in lat/lon.
+_POINT_LISTS = {"uavs": Uav._POINTS, "threats": Threat._POINTS,
+                "popup_threats": PopupThreat._POINTS}
+
+
+def _points_to_km(data: dict) -> tuple[dict, dict]:
+    """``data`` with every valid ``name_latlon`` (given without ``name_km``) replaced by
+    ``name_km``, and ``{(list, index, "name_km"): [lat, lon]}`` of those replaced.
+
+    Nothing is converted while the origin is not valid (its own error says why); a lat/lon
+    that is not valid, or given next to its km form, is left for the model to report.
+    """
+    from .geodesy import to_local_km
+
+    try:
+        origin = Origin.model_validate(data.get("origin", {}))
+    except ValidationError:
+        return data, {}
+    data, converted = dict(data), {}
+    for group, names in _POINT_LISTS.items():
+        items = data.get(group)
+        if not isinstance(items, list):
+            continue
+        data[group] = items = [dict(it) if isinstance(it, dict) else it for it in items]
+        for k, item in enumerate(items):
+            for name in names if isinstance(item, dict) else ():
+                km, ll = f"{name}_km", f"{name}_latlon"
+                if item.get(ll) is None or item.get(km) is not None:
+                    continue
+                try:
+                    lat, lon = _LATLON.validate_python(item[ll])
+                except ValidationError:
+                    continue
+                del item[ll]
+                item[km] = [round(float(v), LATLON_DECIMALS) + 0.0  # no -0.0
+                            for v in to_local_km(lat, lon, origin)]
+                converted[(group, k, km)] = [lat, lon]
+    return data, converted
+
+
 def _key(part) -> str:
     """A location part as the user would write it; odd keys quoted, so the line stays one."""
     if isinstance(part, int):
@@ -323,47 +455,162 @@ def _key(part) -> str:
     return text if text.isprintable() and text.strip() == text and text else json.dumps(text)
 
 
-def describe_error(err: ValidationError) -> str:
-    """One line for the first error: where (as a path of keys), what, and the value."""
-    e = err.errors()[0]
-    loc = ".".join(_key(p) for p in e["loc"]).replace(".[", "[")
-    msg = " ".join(e["msg"].removeprefix("Value error, ").split())
-    if e["type"] == "extra_forbidden":
-        return f"{loc}: unknown key"
-    value = e.get("input")
-    if isinstance(value, dict) or not loc:
-        return f"{loc}: {msg}" if loc else msg
-    text = json.dumps(value, default=str)
-    if len(text) > 60:
-        text = text[:57] + "..."
-    return f"{loc}: {msg} (got {text})"
+def _where(loc) -> str:
+    return ".".join(_key(p) for p in loc).replace(".[", "[")
 
 
-def parse_scenario(data: object, source: str = "scenario") -> Scenario:
-    """Validate a parsed YAML/JSON tree; raise :class:`ScenarioError` with one line."""
+def _model_at(model: type[BaseModel] | None, loc) -> type[BaseModel] | None:
+    """The model whose keys are found at ``loc`` inside ``model`` (list indices skipped)."""
+    for part in loc:
+        if model is None:
+            return None
+        if isinstance(part, int):
+            continue
+        field = model.model_fields.get(part)
+        model = _model_in(field.annotation) if field is not None else None
+    return model
+
+
+def _model_in(annotation) -> type[BaseModel] | None:
+    """The model class inside an annotation like ``list[Uav]`` or ``Origin | None``."""
+    if isinstance(annotation, type) and issubclass(annotation, BaseModel):
+        return annotation
+    for arg in typing.get_args(annotation):
+        found = _model_in(arg)
+        if found is not None:
+            return found
+    return None
+
+
+def _suggestions(errors: list[dict], model: type[BaseModel] | None) -> dict[tuple, str]:
+    """For each unknown key, the nearest known key at its place, if one is near.
+
+    A missing required field near an unknown key (``strat_km`` for ``start_km``) is the
+    likelier meaning and goes first.
+    """
+    missing: dict[tuple, list[str]] = {}
+    for e in errors:
+        if e["type"] == "missing" and e["loc"] and isinstance(e["loc"][-1], str):
+            missing.setdefault(tuple(e["loc"][:-1]), []).append(e["loc"][-1])
+    out = {}
+    for e in errors:
+        if e["type"] != "extra_forbidden" or not isinstance(e["loc"][-1], str):
+            continue
+        parent, key = tuple(e["loc"][:-1]), e["loc"][-1]
+        found = _model_at(model, parent)
+        known = list(found.model_fields) if found is not None else []
+        close = (difflib.get_close_matches(key, missing.get(parent, []), n=1)
+                 or difflib.get_close_matches(key, known, n=1))
+        if close:
+            out[tuple(e["loc"])] = close[0]
+    return out
+
+
+def describe_errors(err: ValidationError, model: type[BaseModel] | None = None) -> list[str]:
+    """One line per error: where (as a path of keys), what, and the value.
+
+    ``model`` (the model validated) lets an unknown key suggest the nearest known one; a
+    required field is then not reported missing when the unknown key is near it (or near
+    its lat/lon form), nor when its lat/lon form was given instead.
+    """
+    errors = err.errors()
+    suggested = _suggestions(errors, model)
+    meant = {(*loc[:-1], name) for loc, name in suggested.items()}
+    meant |= {(*loc[:-1], name.removesuffix("_latlon") + "_km") for loc, name in
+              suggested.items() if name.endswith("_latlon")}
+    lines = []
+    for e in errors:
+        loc, kind = tuple(e["loc"]), e["type"]
+        where = _where(loc)
+        if kind == "missing":
+            twin = f"{str(loc[-1]).removesuffix('_km')}_latlon" if loc else ""
+            parent = e.get("input")
+            if loc in meant or (isinstance(parent, dict) and parent.get(twin) is not None):
+                continue
+            if twin in (getattr(_model_at(model, loc[:-1]), "model_fields", None) or {}):
+                lines.append(f"{where}: Field required (or give {twin})")
+                continue
+        if kind == "extra_forbidden":
+            hint = f"; did you mean {suggested[loc]!r}?" if loc in suggested else ""
+            lines.append(f"{where}: unknown key{hint}")
+            continue
+        value = e.get("input")
+        for msg in e["msg"].removeprefix("Value error, ").splitlines():
+            msg = " ".join(msg.split())
+            if isinstance(value, dict) or not where:
+                lines.append(f"{where}: {msg}" if where else msg)
+                continue
+            text = json.dumps(value, default=str)
+            if len(text) > 60:
+                text = text[:57] + "..."
+            lines.append(f"{where}: {msg} (got {text})")
+    return lines
+
+
+def describe_error(err: ValidationError, model: type[BaseModel] | None = None) -> str:
+    """The first line of :func:`describe_errors`."""
+    return describe_errors(err, model)[0]
+
+
+def parse_scenario(data: object, source: str = "scenario", max_errors: int = MAX_ERRORS
+                   ) -> Scenario:
+    """Validate a parsed YAML/JSON tree.
+
+    Raises
+    ------
+    ScenarioError
+        With one line per problem (at most ``max_errors``, and a last line saying how many
+        more there are), each starting with ``source``.
+    """
     if not isinstance(data, dict):
         raise ScenarioError(f"{source}: the scenario must be a mapping, got {type(data).__name__}")
     try:
-        return Scenario.model_validate(data)
+        return Scenario.model_validate(data, context={})
     except ValidationError as err:
-        raise ScenarioError(f"{source}: {describe_error(err)}") from None
+        lines = [f"{source}: {line}" for line in describe_errors(err, Scenario)]
+        more = len(lines) - max_errors
+        if more > 0:
+            lines = lines[:max_errors]
+            if max_errors > 1:
+                lines.append(f"{source}: and {more} more error{'s' if more > 1 else ''}")
+        raise ScenarioError("\n".join(lines)) from None
+
+
+def _syntax_error(path: Path, kind: str, line: int | None, column: int | None,
+                  what: str) -> ScenarioError:
+    at = f" at line {line}, column {column}" if line is not None else ""
+    return ScenarioError(f"{path}: not valid {kind}{at}: {' '.join(what.split())}")
 
 
 def read_tree(path: str | Path) -> object:
-    """Read a YAML or JSON file into plain Python data, with one-line errors."""
+    """Read a YAML or JSON file into plain Python data, with one-line errors.
+
+    A syntax error names the line and column (1-based) where the parser stopped.
+    """
     path = Path(path)
     try:
         text = path.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as err:
         reason = err.strerror if isinstance(err, OSError) and err.strerror else str(err)
         raise ScenarioError(f"{path}: cannot read file: {reason}") from None
-    try:
-        if path.suffix.lower() == ".json":
+    if path.suffix.lower() in (".json", ".geojson"):
+        try:
             return json.loads(text)
+        except json.JSONDecodeError as err:
+            raise _syntax_error(path, "JSON", err.lineno, err.colno, err.msg) from None
+        except RecursionError:
+            raise _syntax_error(path, "JSON", None, None, "nested too deeply") from None
+    try:
         return yaml.safe_load(text)
-    except (yaml.YAMLError, json.JSONDecodeError, RecursionError) as err:
-        first = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
-        raise ScenarioError(f"{path}: not valid YAML/JSON: {first}") from None
+    except yaml.MarkedYAMLError as err:
+        mark = err.problem_mark or err.context_mark
+        what = err.problem or err.context or type(err).__name__
+        raise _syntax_error(path, "YAML", mark.line + 1 if mark else None,
+                            mark.column + 1 if mark else None, what) from None
+    except yaml.YAMLError as err:
+        raise _syntax_error(path, "YAML", None, None, str(err) or type(err).__name__) from None
+    except RecursionError:
+        raise _syntax_error(path, "YAML", None, None, "nested too deeply") from None
 
 
 def load_scenario(path: str | Path) -> Scenario:
