@@ -42,3 +42,32 @@ def test_simulate_rejects_a_bad_scenario_with_one_line(tmp_path):
     assert "uavs" in result.output
     assert "Traceback" not in result.output
     assert not (tmp_path / "o").exists()
+
+
+def test_demo_shows_each_plans_warnings_on_stderr_and_in_the_timeline(tmp_path, monkeypatch):
+    import io
+
+    from rich.console import Console
+
+    from uavplan import cli
+
+    table = io.StringIO()
+    monkeypatch.setattr(cli, "out", Console(file=table, width=250, markup=False))
+    result = runner.invoke(app, ["demo", "--out", str(tmp_path / "demo")])
+    assert result.exit_code == 0, result.output
+    data = json.loads((tmp_path / "demo" / "mission.json").read_text())
+    note = "no common arrival window: UAV-1, UAV-2 fly holding loops"
+    assert note in data["plans"][1]["notes"]
+    warnings = [line for line in result.stderr.splitlines() if line.startswith("warning: ")]
+    assert f"warning: replan 1: {note}" in warnings
+    # one line per note of every plan, and nothing else
+    told = sum(len(p["notes"]) + (p["status"] != "ok") for p in data["plans"])
+    assert len(warnings) == told
+    rows = [line for line in table.getvalue().splitlines() if line.startswith("│")]
+    replan = next(k for k, row in enumerate(rows) if "│ replan " in row)
+    after = rows[replan + 1:replan + 1 + len(data["plans"][1]["notes"])]
+    assert "│ warning " in after[0] and f"replan 1: {note}" in after[0]
+    assert all("│ warning " in row for row in after)
+    html = (tmp_path / "demo" / "report.html").read_text()
+    assert f"replan 1: {note}" in html.split("Event timeline")[1]
+    assert html.index("Warnings (") < html.index("<h2>Scenario</h2>")

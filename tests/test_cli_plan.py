@@ -274,3 +274,37 @@ def test_bad_input_in_a_real_process_prints_one_line(tmp_path):
     assert len(proc.stderr.strip().splitlines()) == 1
     assert "planner.rho" in proc.stderr and "1.5" in proc.stderr
     assert not out.exists()
+
+
+# -- warnings ------------------------------------------------------------------------------
+
+#: Two UAVs whose arrival windows do not meet: the near one flies holding loops.
+UNEVEN = {
+    "name": "uneven",
+    "region": {"width_km": 12, "height_km": 12},
+    "uavs": [
+        {"id": "near", "start_km": [1, 1], "target_km": [4, 4], "speed_mps": [200, 220]},
+        {"id": "far", "start_km": [1, 11], "target_km": [11, 1], "speed_mps": [200, 220]},
+    ],
+    "planner": {"ants": 8, "iterations": 4},
+}
+
+
+@pytest.mark.parametrize(("hold", "expected"), [
+    (True, "warning: no common arrival window: near fly holding loops"),
+    (False, "warning: status no_simultaneous_arrival: the UAVs cannot arrive together"),
+])
+def test_plan_prints_every_note_and_a_bad_status_as_a_warning(tmp_path, hold, expected):
+    data = copy.deepcopy(UNEVEN)
+    data["planner"]["hold"] = hold
+    path = tmp_path / "uneven.yaml"
+    path.write_text(yaml.safe_dump(data))
+    result, out = plan_cli([path], tmp_path)
+    assert result.exit_code == 0, result.output
+    saved = json.loads(out.read_text())
+    warnings = result.stderr.splitlines()
+    assert any(line.startswith(expected) for line in warnings), warnings
+    assert len(warnings) == len(saved["notes"]) + (saved["status"] != "ok")
+    assert "warning" not in result.stdout  # the table stays on stdout, alone
+    quiet = runner.invoke(app, ["plan", str(path), "--out", str(out), "--force", "-q"])
+    assert quiet.exit_code == 0 and quiet.output == ""

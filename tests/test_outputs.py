@@ -9,7 +9,15 @@ import numpy as np
 import pytest
 from samples import SMALL
 
-from uavplan.outputs import check_output, final_plans, load_output, threats_at, uav_rows
+from uavplan.outputs import (
+    check_output,
+    final_plans,
+    load_output,
+    mission_warnings,
+    plan_warnings,
+    threats_at,
+    uav_rows,
+)
 from uavplan.scenario import ScenarioError
 
 
@@ -91,3 +99,59 @@ def test_uav_rows_report_the_flown_numbers_of_a_mission(mission_data, result_dat
         assert row["eta_s"] == mission_data["plans"][-1]["eta_s"]
     for row, u in zip(uav_rows(result_data), result_data["uavs"], strict=True):
         assert row["length_km"] == u["flown_length_km"] and row["speed_mps"] == u["speed_mps"]
+
+
+def test_uav_rows_add_up_holding_loops_and_km_inside_threats_over_the_plans(hand_mission_data):
+    data = copy.deepcopy(hand_mission_data)
+    pre, re = (p["uavs"][0] for p in data["plans"])
+    pre.update(hold={"loops": 2, "radius_km": 0.5, "clockwise": False}, inside_threat_km=0.25)
+    re.update(hold={"loops": 1, "radius_km": 0.5, "clockwise": True}, inside_threat_km=1.5)
+    check_output(data)
+    rows = {r["id"]: r for r in uav_rows(data)}
+    assert rows["UAV-1"]["hold_loops"] == 3 and rows["UAV-1"]["inside_threat_km"] == 1.75
+    other = [u for p in data["plans"] for u in p["uavs"] if u["id"] == "UAV-2"]
+    assert rows["UAV-2"]["hold_loops"] == sum((u["hold"] or {}).get("loops", 0) for u in other)
+    assert rows["UAV-2"]["inside_threat_km"] == pytest.approx(
+        sum(u["inside_threat_km"] for u in other))
+
+
+@pytest.mark.parametrize(("status", "planner_status", "words"), [
+    ("ok", "approximate", []),
+    ("ok", "timeout", ["planner_status timeout"]),
+    ("timeout", "timeout", ["deadline (status timeout)"]),
+    ("infeasible", "exact", ["status infeasible"]),
+    ("no_simultaneous_arrival", "timeout", ["status no_simultaneous_arrival",
+                                            "planner_status timeout"]),
+    ("strange", None, ["status strange"]),
+])
+def test_plan_warnings_are_the_notes_then_what_the_status_means(
+        result_data, status, planner_status, words):
+    plan = {**result_data, "notes": ["UAV-1: a note"], "status": status,
+            "planner_status": planner_status}
+    warnings = plan_warnings(plan)
+    assert warnings[0] == "UAV-1: a note" and len(warnings) == 1 + len(words)
+    for line, word in zip(warnings[1:], words, strict=True):
+        assert word in line
+
+
+def test_mission_warnings_belong_to_the_replan_event_that_made_their_plan(hand_mission_data):
+    data = copy.deepcopy(hand_mission_data)
+    data["plans"][0]["notes"] = ["before take-off"]
+    data["plans"][1]["notes"] = ["UAV-2 holds", "UAV-1 crosses a threat"]
+    # a UAV's own replan event (its replanning failed) comes before the team's
+    data["events"].insert(1, {**data["events"][1], "uav": "UAV-1", "eta_s": None,
+                              "detail": "replanning failed"})
+    check_output(data)
+    team = next(k for k, e in enumerate(data["events"])
+                if e["kind"] == "replan" and e["uav"] is None)
+    assert team == 2
+    assert mission_warnings(data) == [
+        (None, "pre-plan: before take-off"),
+        (team, "replan 1: UAV-2 holds"),
+        (team, "replan 1: UAV-1 crosses a threat"),
+    ]
+
+
+def test_notes_that_are_not_a_list_of_text_are_refused(result_data):
+    with pytest.raises(ScenarioError, match="notes"):
+        check_output({**result_data, "notes": "hold"}, "in.json")

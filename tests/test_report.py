@@ -128,3 +128,29 @@ def test_report_opens_in_headless_chromium_without_errors(tmp_path, mission_data
     assert found, run.stdout[:500]
     probe = json.loads(html.unescape(found.group(1)))
     assert probe == {"images": 8, "broken": 0, "errors": []}
+
+
+def test_the_report_opens_with_every_warning_and_puts_each_in_the_timeline(hand_mission_data):
+    import copy
+
+    data = copy.deepcopy(hand_mission_data)
+    data["plans"][1]["notes"] = ["no common arrival window: UAV-1 fly <holding> loops"]
+    data["plans"][1]["status"] = "timeout"
+    text = report_html(data, {})
+    panel = text.split('<section class="warnings">')[1].split("</section>")[0]
+    assert "Warnings (2)" in panel
+    assert "replan 1: no common arrival window: UAV-1 fly &lt;holding&gt; loops" in panel
+    assert "replan 1: planning hit its deadline" in panel
+    assert text.index('class="warnings"') < text.index("<h2>Scenario</h2>")
+    rows = text.split("Event timeline")[1].split("<tr")[2:]
+    replan = next(k for k, r in enumerate(rows) if "<td>replan</td>" in r)
+    assert 'class="warning"' in rows[replan + 1] and "fly &lt;holding&gt; loops" in rows[replan + 1]
+    assert 'class="warning"' in rows[replan + 2] and "deadline" in rows[replan + 2]
+    assert sum('class="warning"' in r for r in rows) == 2
+
+
+def test_a_report_without_warnings_has_no_panel_and_shows_loops_and_km_inside(result_data):
+    text = report_html(result_data, {})
+    assert 'class="warnings"' not in text
+    for head in ("holding loops", "inside threats km"):
+        assert f"<th class=\"n\">{head}</th>" in text

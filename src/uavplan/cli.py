@@ -90,12 +90,26 @@ def _set_threads(threads: int | None) -> None:
         numba.set_num_threads(threads)
 
 
-def _check_out(path: Path, force: bool) -> None:
-    if path.exists() and not force:
-        raise UsageError(f"--out: {path} exists; pass --force to replace it")
-    if path.exists() and path.is_dir():
-        raise UsageError(f"--out: {path} is a directory")
-    if not path.parent.exists():
+def _check_out(path: Path, force: bool, option: str = "--out") -> None:
+    """An output file can be written: not a folder, not there (or ``force``), in a folder."""
+    _refuse_existing([path], force, option)
+    if not path.parent.is_dir():
+        raise UsageError(f"{option}: folder {path.parent} does not exist")
+
+
+def _refuse_existing(paths, force: bool, option: str = "--out") -> None:
+    """None of the files ``paths`` is a folder, or exists unless ``force``."""
+    for path in paths:
+        if path.is_dir():
+            raise UsageError(f"{option}: {path} is a folder; name a file to write")
+        if path.exists() and not force:
+            raise UsageError(f"{option}: {path} exists; pass --force to replace it")
+
+
+def _check_folder(path: Path) -> None:
+    if path.exists() and not path.is_dir():
+        raise UsageError(f"--out: {path} exists and is not a folder")
+    if not path.exists() and not path.parent.is_dir():
         raise UsageError(f"--out: folder {path.parent} does not exist")
 
 
@@ -145,26 +159,35 @@ def print_plan(plan, console: Console = out) -> None:
         table.add_column(col, justify="left" if col in ("UAV", "status") else "right")
     for u in plan.uavs:
         c = u.chosen
-        table.add_row(
+        table.add_row(*_plain(
             u.id, u.status, _fmt(c.length_km if c else None, ".2f"),
             _fmt(u.trajectory.length_km if u.trajectory else None, ".2f"),
             _fmt(c.cost if c else None, ".3f"), _fmt(u.speed_mps), _fmt(u.arrival_s),
             _fmt(u.trajectory.min_radius_km if u.trajectory else None, ".2f"),
-        )
+        ))
     console.print(table)
     console.print(
         f"team ETA: {_fmt(plan.eta_s)} s   status: {plan.status}   shared nodes: "
         f"{plan.shared_nodes}   crossings: {plan.crossings}   min separation: "
-        f"{_fmt(plan.min_separation_km, '.2f')} km   plan time: {plan.plan_s * 1000:.0f} ms"
+        f"{_fmt(plan.min_separation_km, '.2f')} km   plan time: {plan.plan_s * 1000:.0f} ms",
+        markup=False, emoji=False,
     )
     for a, b, k in plan.conflict_pairs:
-        console.print(f"conflict: {a} and {b} share {k} node(s)")
-    for note in plan.notes:
-        console.print(f"note: {note}")
+        console.print(f"conflict: {a} and {b} share {k} node(s)", markup=False, emoji=False)
     if plan.eta_s is None and plan.status == "no_simultaneous_arrival":
         for u in plan.uavs:
             w = ", ".join(f"[{a:.1f}, {b:.1f}]" for a, b in u.windows_s)
-            console.print(f"{u.id} can arrive in {w} s")
+            console.print(f"{u.id} can arrive in {w} s", markup=False, emoji=False)
+
+
+def _plan_warnings(data: dict) -> None:
+    """Every warning of a result or a mission file's plans, one ``warning:`` line each."""
+    from .outputs import is_mission, mission_warnings, plan_warnings
+
+    lines = ([text for _, text in mission_warnings(data)] if is_mission(data)
+             else plan_warnings(data))
+    for text in lines:
+        _warn(text)
 
 
 Algorithm = Annotated[
@@ -173,7 +196,7 @@ Algorithm = Annotated[
 ]
 Seed = Annotated[int | None, typer.Option("--seed", help="Random seed (default: the scenario's).")]
 Threads = Annotated[int | None, typer.Option("--threads", help="Threads for the colonies.")]
-Force = Annotated[bool, typer.Option("--force", help="Replace an existing output file.")]
+Force = Annotated[bool, typer.Option("--force", help="Replace existing output files.")]
 TimeLimit = Annotated[
     float | None, typer.Option("--time-limit", help="Planning deadline in seconds.")
 ]
@@ -194,7 +217,12 @@ def plan(
     force: Force = False,
     quiet: Quiet = False,
 ) -> None:
-    """Plan the team once (pre-planning) and write SPEC §9's result.json."""
+    """Plan the team once (pre-planning) and write result.json.
+
+    result.json holds, per UAV, the chosen path, its length, cost, speed and arrival, the
+    candidates and the smoothed trajectory; the team's ETA, status, conflicts and notes;
+    and the scenario (see docs/model.md). Each note is also printed as a warning.
+    """
     from .planning import plan_team
     from .results import write_json
 
@@ -202,9 +230,11 @@ def plan(
     _check_out(out_path, force)
     _set_threads(threads)
     result = plan_team(sc)
-    write_json(out_path, result.to_dict())
+    data = result.to_dict()
+    write_json(out_path, data)
     if not quiet:
-        print_plan(result)
+        print_plan(result, out)
+        _plan_warnings(data)
         out.print(f"wrote {out_path}")
 
 
@@ -215,33 +245,47 @@ def schema() -> None:
     print(json.dumps(Scenario.model_json_schema(), indent=2))
 
 
-def print_mission(mission, console: Console = out) -> None:
-    """The mission timeline and its summary numbers."""
-    table = Table(title=f"mission {mission.scenario.name} — seed {mission.seed}")
+def print_mission(mission, console: Console = out,
+                  warnings: list[tuple[int | None, str]] = ()) -> None:
+    """The mission timeline and its summary numbers.
+
+    ``warnings`` are ``(event index, text)`` pairs (:func:`uavplan.outputs.mission_warnings`):
+    each is a ``warning`` row after its event (before all events for ``None``).
+    """
+    table = Table(title=Text(f"mission {mission.scenario.name} — seed {mission.seed}"))
     for col in ("t s", "event", "UAV", "threat", "ETA s", "compute ms", "detail"):
         table.add_column(col, justify="right" if col in ("t s", "ETA s", "compute ms") else "left")
-    for e in mission.events:
-        table.add_row(
+
+    def warning_rows(index: int | None, t_s: float) -> None:
+        for _, text in (w for w in warnings if w[0] == index):
+            table.add_row(*_plain(f"{t_s:.2f}", "warning", "", "", "", "", text))
+
+    warning_rows(None, 0.0)
+    for k, e in enumerate(mission.events):
+        table.add_row(*_plain(
             f"{e.t_s:.2f}", e.kind, e.uav or "", "" if e.threat is None else str(e.threat),
             _fmt(e.eta_s), _fmt(None if e.compute_s is None else e.compute_s * 1000),
             e.detail,
-        )
+        ))
+        warning_rows(k, e.t_s)
     console.print(table)
     for u in mission.uavs:
         console.print(
             f"{u['id']}: {u['status']} at {_fmt(u['arrival_s'], '.2f')} s, threat flown "
             f"{u['threat_flown']:.3f}, smallest turn radius "
-            f"{_fmt(u['min_turn_radius_km'], '.2f')} km"
+            f"{_fmt(u['min_turn_radius_km'], '.2f')} km", markup=False, emoji=False,
         )
     console.print(
         f"replans: {mission.replans}   arrival spread: {_fmt(mission.arrival_spread_s, '.3f')} s"
         f"   closest approach: {_fmt(mission.min_separation_km, '.2f')} km   status: "
-        f"{mission.status}   simulated in {mission.simulate_s:.2f} s"
+        f"{mission.status}   simulated in {mission.simulate_s:.2f} s", markup=False, emoji=False,
     )
 
 
-def _run_mission(sc: Scenario, out_dir: Path, quiet: bool):
+def _run_mission(sc: Scenario, out_dir: Path, quiet: bool) -> dict:
+    """Fly the mission, write ``out_dir/mission.json``, print it; return the file's data."""
     from .mission import simulate
+    from .outputs import mission_warnings
     from .results import write_json
 
     with _progress_bar("flying the mission", quiet) as step:
@@ -253,11 +297,13 @@ def _run_mission(sc: Scenario, out_dir: Path, quiet: bool):
                 step(min(t_s, eta[0]), eta[0])
 
         mission = simulate(sc, progress=progress)
-    write_json(out_dir / "mission.json", mission.to_dict())
+    data = mission.to_dict()
+    write_json(out_dir / "mission.json", data)
     if not quiet:
-        print_mission(mission)
+        print_mission(mission, out, warnings=mission_warnings(data))
+        _plan_warnings(data)
         out.print(f"wrote {out_dir / 'mission.json'}")
-    return mission
+    return data
 
 
 @app.command()
@@ -274,14 +320,16 @@ def simulate(
     force: Force = False,
     quiet: Quiet = False,
 ) -> None:
-    """Fly the mission: pre-plan, sense pop-ups, replan, arrive; write DIR/mission.json."""
+    """Fly the mission and write DIR/mission.json.
+
+    The team is pre-planned, senses pop-up threats in flight, replans and arrives.
+    mission.json holds every plan (the pre-plan, then one per replanning, each with its
+    notes), the event timeline and each UAV's flown track (see docs/model.md). The notes
+    are also printed as warnings, and shown in the timeline at their replan.
+    """
     sc = _with_planner(_load(scenario), seed=seed, algorithm=algorithm, time_limit_s=time_limit)
-    if out_dir.exists() and not out_dir.is_dir():
-        raise UsageError(f"--out: {out_dir} is not a folder")
-    if not out_dir.parent.exists():
-        raise UsageError(f"--out: folder {out_dir.parent} does not exist")
-    if (out_dir / "mission.json").exists() and not force:
-        raise UsageError(f"--out: {out_dir / 'mission.json'} exists; pass --force to replace it")
+    _check_folder(out_dir)
+    _refuse_existing([out_dir / "mission.json"], force)
     _set_threads(threads)
     out_dir.mkdir(parents=True, exist_ok=True)
     _run_mission(sc, out_dir, quiet)
@@ -294,20 +342,23 @@ def demo(
         Path, typer.Option("--out", "-o", help="Folder for the demo's files (replaced).")
     ] = Path("uavplan-demo"),
 ) -> None:
-    """Fly the paper's three-UAV mission; write its mission.json and HTML report.
+    """Fly the paper's mission; write its mission.json and report.
 
-    The pre-plan, two pop-up threats met in flight, coordinated replanning and the
-    simultaneous arrival, with no arguments.
+    The paper's three UAVs: the pre-plan, two pop-up threats met in flight, coordinated
+    replanning and the simultaneous arrival, with no arguments. The folder's mission.json
+    and report.html are replaced.
     """
     from .report import write_report
     from .scenario import builtin_scenario
 
     sc = builtin_scenario("paper_three_uav")
-    out_dir.mkdir(parents=True, exist_ok=True)
-    mission = _run_mission(sc, out_dir, quiet=False)
     report = out_dir / "report.html"
+    _check_folder(out_dir)
+    _refuse_existing([out_dir / "mission.json", report], force=True)
+    out_dir.mkdir(exist_ok=True)
+    data = _run_mission(sc, out_dir, quiet=False)
     with _progress_bar("writing the report", False) as step:
-        write_report(json.loads(json.dumps(mission.to_dict())), report, progress=step)
+        write_report(json.loads(json.dumps(data)), report, progress=step)
     out.print(f"wrote {report}  (open it in a browser)")
 
 
@@ -333,19 +384,6 @@ def _read_output(path: str) -> dict:
     from .outputs import load_output
 
     return load_output(path)
-
-
-def _check_folder(path: Path) -> None:
-    if path.exists() and not path.is_dir():
-        raise UsageError(f"--out: {path} exists and is not a folder")
-    if not path.exists() and not path.parent.exists():
-        raise UsageError(f"--out: folder {path.parent} does not exist")
-
-
-def _refuse_existing(paths, force: bool) -> None:
-    for path in paths:
-        if path.exists() and not force:
-            raise UsageError(f"--out: {path} exists; pass --force to replace it")
 
 
 def _write_files(files: dict, force: bool) -> None:
@@ -380,7 +418,7 @@ def plot(
     force: Force = False,
     quiet: Quiet = False,
 ) -> None:
-    """Draw the paper's figures (PNG, and SVG with --svg) of a result or a mission."""
+    """Draw the paper's figures of a result or mission (PNG, SVG)."""
     from . import plotting
 
     data = _read_output(input_path)
@@ -413,7 +451,7 @@ def animate(
     force: Force = False,
     quiet: Quiet = False,
 ) -> None:
-    """Replay a mission as an animated GIF (or MP4 where ffmpeg is installed)."""
+    """Replay a mission as an animated GIF (or MP4 with ffmpeg)."""
     from . import plotting
     from .outputs import is_mission
 
@@ -448,7 +486,11 @@ def report(
     force: Force = False,
     quiet: Quiet = False,
 ) -> None:
-    """Write one self-contained HTML report (figures, animation, timeline, per-UAV numbers)."""
+    """Write a self-contained HTML report of a result or a mission.
+
+    Warnings first, then the scenario, per-UAV numbers, the figures, the animation and the
+    event timeline, all in one file.
+    """
     from .report import write_report
 
     data = _read_output(input_path)
@@ -473,7 +515,10 @@ def export(
     force: Force = False,
     quiet: Quiet = False,
 ) -> None:
-    """Export the final plans as GeoJSON, CSV or MAVLink missions (QGC WPL 110, .plan)."""
+    """Export the final plans: GeoJSON, CSV or MAVLink missions.
+
+    MAVLink missions are QGC WPL 110 files (wpl) or QGroundControl .plan files (qgc-plan).
+    """
     from .export import FOLDER_FORMATS, FORMATS, export_files
 
     if fmt not in FORMATS:
@@ -554,7 +599,10 @@ def sweep_command(
         "--force", help="Start over in a folder that holds other results.")] = False,
     quiet: Quiet = False,
 ) -> None:
-    """Run a sweep on Dask; finished items are kept, so the same command resumes."""
+    """Run a sweep on Dask; the same command resumes it.
+
+    Finished items are kept in the results folder, so a run that stops can be continued.
+    """
     from . import sweep as sw
 
     spec = sw.load_sweep(sweep_file)
@@ -582,8 +630,7 @@ def sweep_command(
                 failed += row["error"] is not None
                 advance(row)
     except sw.ClusterError as e:
-        err.print(f"[bold red]error:[/] {e}", markup=True, soft_wrap=True)
-        raise typer.Exit(1) from None
+        _fail(str(e), status=1)
     except KeyboardInterrupt:
         err.print(f"interrupted: finished items are in {out_path}; run the same command to "
                   "continue", soft_wrap=True)
@@ -608,7 +655,10 @@ def sweep_report(
     force: Force = False,
     quiet: Quiet = False,
 ) -> None:
-    """Summarize a sweep per parameter setting; plot the summary against each parameter."""
+    """Summarize a sweep per parameter setting, with plots.
+
+    summary.csv and summary.md, and the summary against each swept parameter.
+    """
     from . import sweep as sw
     from .plotting import marginal_png
 
@@ -638,23 +688,25 @@ def print_bench(result, console: Console = out) -> None:
         text = col in ("suite", "planner")
         table.add_column(col, justify="left" if text else "right", no_wrap=text)
     for r in result.rows:
-        table.add_row(
+        table.add_row(*_plain(
             r["suite"], r["planner"], str(r["runs"]), _fmt(r["plan_s_median"], ".3f"),
             _fmt(r["plan_s_max"], ".3f"), _fmt(r["cost_ratio_median"], ".4f"),
             _fmt(r["cost_ratio_worst"], ".4f"),
             f"{r['shared_nodes']} ({r['runs_with_shared_nodes']})", str(r["crossings"]),
             f"{r['eta_found']}/{r['runs']}", _fmt(r["eta_s"]), str(r["turn_violations"]),
             _fmt(r["peak_rss_mb"], ".0f"),
-        )
+        ))
     # wide enough for every column, on a narrow terminal too (a pipe counts as 80 wide)
     wide = Console(file=console.file, width=max(console.width, 180), highlight=False,
-                   force_terminal=console.is_terminal, color_system=console.color_system)
+                   markup=False, emoji=False, force_terminal=console.is_terminal,
+                   color_system=console.color_system)
     wide.print(table)
+    # the notes name things like pip install 'uavplan[bench]': never read as markup
     for note in result.notes:
-        console.print(f"note: {note}", soft_wrap=True)
+        console.print(f"note: {note}", soft_wrap=True, markup=False, emoji=False)
     for t in result.targets:
         verdict = "measured" if t.met is None else ("met" if t.met else "NOT met")
-        console.print(f"{verdict}: {t.text}", soft_wrap=True)
+        console.print(f"{verdict}: {t.text}", soft_wrap=True, markup=False, emoji=False)
 
 
 @app.command("bench")
@@ -671,7 +723,10 @@ def bench_command(
     force: Force = False,
     quiet: Quiet = False,
 ) -> None:
-    """Benchmark the planners on the same scenarios and seeds: one row per (suite, planner)."""
+    """Benchmark the planners on the same scenarios and seeds.
+
+    One row per suite and planner.
+    """
     from . import bench as bm
     from .results import dumps, json_ready, write_atomic
 
@@ -681,11 +736,7 @@ def bench_command(
     if seeds is not None and not 1 <= seeds <= 1000:
         raise UsageError(f"--seeds: {seeds} is outside 1..1000")
     if json_path is not None:
-        if json_path.exists() and (json_path.is_dir() or not force):
-            raise UsageError(f"--json: {json_path} exists; pass --force to replace it"
-                             if not json_path.is_dir() else f"--json: {json_path} is a folder")
-        if not json_path.parent.exists():
-            raise UsageError(f"--json: folder {json_path.parent} does not exist")
+        _check_out(json_path, force, "--json")
     with _progress_bar("benchmarking", quiet) as step:
         result = bm.run_bench(list(dict.fromkeys(suite)) if suite else None, seeds,
                               progress=step)

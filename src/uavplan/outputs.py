@@ -37,6 +37,8 @@ __all__ = [
     "threats_at",
     "uav_rows",
     "flown_km",
+    "plan_warnings",
+    "mission_warnings",
 ]
 
 
@@ -90,6 +92,7 @@ class _PlanUav(_Read):
     candidates: list[_Candidate] = []
     min_turn_radius_km: Positive | None = None
     hold: _Hold | None = None
+    inside_threat_km: NonNeg = 0.0
 
     @model_validator(mode="after")
     def _flyable(self) -> _PlanUav:
@@ -109,6 +112,8 @@ class _Plan(_Read):
     eta_s: Finite | None
     uavs: list[_PlanUav] = Field(min_length=1)
     status: str = "ok"
+    planner_status: str | None = None
+    notes: list[str] = []
     t_s: NonNeg = 0.0
     common_windows_s: list[Window] = []
     convergence: dict[str, list[Finite | None]] = {}
@@ -346,11 +351,15 @@ def uav_rows(data: dict) -> list[dict]:
 
     For a result these are the plan's (``threat`` is the planned path's threat cost); for a
     mission, the flown track's, with the speed and ETA of the UAV's last plan.
+    ``hold_loops`` and ``inside_threat_km`` (the length of planned path inside threats) are
+    added up over the UAV's plans: for a mission, the pre-plan and each replan it is part
+    of, as planned (a replan cuts short what the previous plan had left to fly).
     """
     finals = final_plans(data)
     flown = {u["id"]: u for u in data["uavs"]} if is_mission(data) else {}
     rows = []
     for uid, (plan, u) in finals.items():
+        mine = [v for p in plans_of(data) for v in p["uavs"] if v["id"] == uid]
         row = {
             "id": uid,
             "status": u.get("status", ""),
@@ -362,6 +371,8 @@ def uav_rows(data: dict) -> list[dict]:
             "min_turn_radius_km": u.get("min_turn_radius_km"),
             "replans": sum(1 for p in plans_of(data)[1:] if any(v["id"] == uid
                                                                    for v in p["uavs"])),
+            "hold_loops": sum((v.get("hold") or {}).get("loops", 0) for v in mine),
+            "inside_threat_km": sum(v.get("inside_threat_km") or 0.0 for v in mine),
         }
         if uid in flown:
             f = flown[uid]
@@ -376,3 +387,46 @@ def uav_rows(data: dict) -> list[dict]:
             })
         rows.append(row)
     return rows
+
+
+# -- warnings ----------------------------------------------------------------------------
+
+#: What a team status other than ``ok`` means for the user.
+_STATUS_WARNINGS = {
+    "timeout": "planning hit its deadline (status timeout): the UAVs fly the best paths "
+               "found by then",
+    "infeasible": "status infeasible: a UAV has no path to its target",
+    "no_simultaneous_arrival": "status no_simultaneous_arrival: the UAVs cannot arrive "
+                               "together; each arrives as close to the others as it can",
+}
+
+
+def plan_warnings(plan: dict) -> list[str]:
+    """What the user must be told about one team plan (a result, or one of a mission's
+    ``plans``): its notes (holding loops, km inside threats, no path, ...), then its team
+    status when it is not ``ok`` and a planner that hit its deadline."""
+    out = list(plan.get("notes") or [])
+    status = plan.get("status", "ok")
+    if status != "ok":
+        out.append(_STATUS_WARNINGS.get(status, f"status {status}"))
+    if plan.get("planner_status") == "timeout" and status != "timeout":
+        out.append("the planner hit its deadline (planner_status timeout): the paths are the "
+                   "best found by then")
+    return out
+
+
+def mission_warnings(data: dict) -> list[tuple[int | None, str]]:
+    """Every plan's warnings (:func:`plan_warnings`) with the event each belongs to.
+
+    ``(event index, "pre-plan: ..." or "replan k: ...")``: the index in ``data["events"]``
+    of the ``k``-th team replan event (kind ``replan`` with no UAV; plan ``k`` is the one
+    it made), ``None`` for the pre-plan.
+    """
+    replans = [k for k, e in enumerate(data["events"])
+               if e["kind"] == "replan" and e.get("uav") is None]
+    out = []
+    for k, plan in enumerate(plans_of(data)):
+        event = None if k == 0 else replans[min(k, len(replans)) - 1] if replans else None
+        label = "pre-plan" if k == 0 else f"replan {k}"
+        out += [(event, f"{label}: {text}") for text in plan_warnings(plan)]
+    return out

@@ -14,7 +14,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 from . import plotting
-from .outputs import is_mission, plans_of, scenario_of, uav_rows
+from .outputs import is_mission, mission_warnings, plan_warnings, plans_of, scenario_of, uav_rows
 from .results import write_atomic
 from .scenario import Scenario
 
@@ -42,6 +42,9 @@ figure.wide{grid-column:1/-1;text-align:center}figure.wide img{width:auto;max-wi
 figcaption{font-size:.88rem;color:#4a5868;margin-top:.3rem}
 .anim{text-align:center}.anim img{max-width:100%;height:auto}
 .muted{color:#6b7785}
+section.warnings{background:#fff4e0;border-left:6px solid #d98b00}
+section.warnings h2{color:#8a5300}section.warnings ul{margin:0;padding-left:1.2rem}
+tr.warning td{background:#fff4e0;color:#8a5300}
 """
 
 _CAPTIONS = {
@@ -77,14 +80,19 @@ def _uri(mime: str, content: bytes) -> str:
     return f"data:{mime};base64,{base64.b64encode(content).decode('ascii')}"
 
 
-def _table(head: list[str], rows: list[list[str]], numeric: set[int]) -> str:
+def _table(head: list[str], rows: list, numeric: set[int]) -> str:
+    """An HTML table; a row is a list of cells (HTML), or ``(css class, cells)``."""
     def cell(tag: str, k: int, v: str) -> str:
         cls = ' class="n"' if k in numeric else ""
         return f"<{tag}{cls}>{v}</{tag}>"
 
+    def row(r) -> str:
+        cls, cells = r if isinstance(r, tuple) else ("", r)
+        tr = f'<tr class="{cls}">' if cls else "<tr>"
+        return tr + "".join(cell("td", k, v) for k, v in enumerate(cells)) + "</tr>"
+
     th = "".join(cell("th", k, html.escape(h)) for k, h in enumerate(head))
-    body = "".join("<tr>" + "".join(cell("td", k, v) for k, v in enumerate(r)) + "</tr>"
-                   for r in rows)
+    body = "".join(row(r) for r in rows)
     return f"<table><thead><tr>{th}</tr></thead><tbody>{body}</tbody></table>"
 
 
@@ -128,7 +136,8 @@ def _uav_table(data: dict, sc: Scenario) -> str:
     mission = is_mission(data)
     head = ["UAV", "status", "start km", "target km", "speed range m/s",
             "flown length km" if mission else "length km", "speed m/s", "ETA s",
-            "arrival s", "threat flown" if mission else "threat cost", "min turn radius km"]
+            "arrival s", "threat flown" if mission else "threat cost", "min turn radius km",
+            "holding loops", "inside threats km"]
     rows = []
     for row in uav_rows(data):
         u = by_id.get(row["id"])
@@ -139,20 +148,45 @@ def _uav_table(data: dict, sc: Scenario) -> str:
             f"{u.speed_mps[0]:g}–{u.speed_mps[1]:g}" if u else "–",
             _f(row["length_km"], ".2f"), _f(row["speed_mps"]), _f(row["eta_s"]),
             _f(row["arrival_s"]), _f(row["threat"], ".3f"),
-            _f(row["min_turn_radius_km"], ".2f"),
+            _f(row["min_turn_radius_km"], ".2f"), _f(row["hold_loops"], "d"),
+            _f(row["inside_threat_km"], ".2f"),
         ])
-    note = ("<p class=muted>Speed: the one assigned by the UAV's last plan.</p>"
+    note = ("<p class=muted>Speed: the one assigned by the UAV's last plan. Holding loops "
+            "and km inside threats: as planned, added up over the UAV's plans.</p>"
             if mission else "")
     return (f"<section><h2>Per-UAV numbers</h2>"
-            f"{_table(head, rows, set(range(5, 11)))}{note}</section>")
+            f"{_table(head, rows, set(range(5, 13)))}{note}</section>")
+
+
+def _warnings(data: dict) -> str:
+    """The panel of every plan's warnings, shown first; empty when there are none."""
+    texts = ([t for _, t in mission_warnings(data)] if is_mission(data)
+             else plan_warnings(data))
+    if not texts:
+        return ""
+    items = "".join(f"<li>{html.escape(t)}</li>" for t in texts)
+    return (f'<section class="warnings"><h2>Warnings ({len(texts)})</h2>'
+            f"<ul>{items}</ul></section>")
 
 
 def _timeline(data: dict) -> str:
+    """The events in time order, each plan's warnings in a row after the replan that made
+    it (the pre-plan's first)."""
     head = ["t s", "event", "UAV", "threat", "ETA s", "compute s", "detail"]
-    rows = [[_f(e["t_s"]), html.escape(str(e["kind"])), _f(e.get("uav")),
-             _f(e.get("threat"), "d"), _f(e.get("eta_s")), _f(e.get("compute_s"), ".3f"),
-             html.escape(str(e.get("detail", "")))]
-            for e in sorted(data["events"], key=lambda e: e["t_s"])]
+    warnings = mission_warnings(data)
+    events = data["events"]
+
+    def warning_rows(index: int | None, t_s: float) -> list[tuple[str, list[str]]]:
+        return [("warning", [_f(t_s), "warning", "–", "–", "–", "–", html.escape(text)])
+                for k, text in warnings if k == index]
+
+    rows = warning_rows(None, 0.0)
+    for k in sorted(range(len(events)), key=lambda k: events[k]["t_s"]):
+        e = events[k]
+        rows.append(("", [_f(e["t_s"]), html.escape(str(e["kind"])), _f(e.get("uav")),
+                          _f(e.get("threat"), "d"), _f(e.get("eta_s")),
+                          _f(e.get("compute_s"), ".3f"), html.escape(str(e.get("detail", "")))]))
+        rows += warning_rows(k, e["t_s"])
     if not rows:
         return "<section><h2>Event timeline</h2><p class=muted>No events.</p></section>"
     return f"<section><h2>Event timeline</h2>{_table(head, rows, {0, 3, 4, 5})}</section>"
@@ -169,7 +203,7 @@ def report_html(
         f"<figcaption>{html.escape(_CAPTIONS.get(name, name))}</figcaption></figure>"
         for name, png in sorted(figures.items(), key=lambda kv: _wide(kv[1]))
     )
-    parts = [_summary(data, sc), _uav_table(data, sc)]
+    parts = [_warnings(data), _summary(data, sc), _uav_table(data, sc)]
     if figs:
         parts.append(f'<section><h2>Figures</h2><div class="figs">{figs}</div></section>')
     if animation is not None:
