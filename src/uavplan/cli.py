@@ -748,9 +748,57 @@ def bench_command(
             out.print(f"wrote {json_path}")
 
 
+@app.command("import-geojson")
+@_guard
+def import_geojson(
+    geojson_path: Annotated[Path, typer.Argument(
+        metavar="GEOJSON", help="A GeoJSON FeatureCollection ([lon, lat] coordinates).")],
+    out_path: Annotated[Path, typer.Option("--out", "-o", help="Scenario YAML to write.")] = (
+        Path("scenario.yaml")),
+    force: Force = False,
+    quiet: Quiet = False,
+) -> None:
+    """Build a scenario file from a GeoJSON FeatureCollection.
+
+    The role property of each feature says what it is:
+
+    \b
+      role: start, uav: ID    Point; optional speed_mps: [min, max] (default
+                              200-300) and min_turn_radius_km
+      role: target, uav: ID   Point; one start and one target per UAV
+      role: threat            Point with radius_km, or Polygon (its enclosing
+                              circle); optional grade (default 1); popup: true
+                              with appears_at_s (default 0) for a pop-up threat
+
+    The collection's own properties may give name, description, origin
+    (lat_deg, lon_deg, alt_m) and region (width_km, height_km, spacing_km).
+    Without an origin it is the south-west corner of the features' bounding box
+    less a margin (5% of their extent, at least 2 km); the region covers every
+    feature with that margin. The file written gives points as [lat_deg, lon_deg]
+    (start_latlon, target_latlon, center_latlon) and loads with uavplan plan.
+    """
+    from .geojson_import import scenario_from_geojson, scenario_yaml
+    from .results import write_atomic
+    from .scenario import parse_scenario, read_tree
+
+    tree = scenario_from_geojson(read_tree(geojson_path), str(geojson_path),
+                                 name=geojson_path.stem)
+    _check_out(out_path, force)
+    write_atomic(out_path, scenario_yaml(tree))
+    if not quiet:
+        sc = parse_scenario(tree, str(out_path))
+        for w in sc.warnings():
+            _warn(w)
+        o = sc.origin
+        out.print(f"wrote {out_path}: UAVs {len(sc.uavs)}, threats {len(sc.threats)} known "
+                  f"and {len(sc.popup_threats)} pop-up; region {sc.region.width_km:g} x "
+                  f"{sc.region.height_km:g} km from origin {o.lat_deg:.6f}, {o.lon_deg:.6f}",
+                  soft_wrap=True)
+
+
 @app.command("scenarios")
 def list_scenarios() -> None:
-    """List the built-in scenarios (usable by name wherever a scenario file is asked)."""
+    """List the built-in scenarios (usable by name)."""
     for name in BUILTIN_SCENARIOS:
         print(name)
 
