@@ -33,7 +33,7 @@ h2{font-size:1.2rem;margin:.2rem 0 .8rem;color:#1f3b57}
 table{border-collapse:collapse;font-size:.92rem;width:100%}
 th,td{padding:.35rem .6rem;border-bottom:1px solid #e3e7ec;text-align:left}
 td.n,th.n{text-align:right;font-variant-numeric:tabular-nums}
-th{background:#eef2f6}td:first-child,th{white-space:nowrap}
+th{background:#eef2f6;vertical-align:bottom}td:first-child,th:first-child{white-space:nowrap}
 dl{display:grid;grid-template-columns:max-content 1fr;gap:.25rem 1.2rem;margin:0}
 dt{font-weight:600}dd{margin:0}
 .figs{display:grid;grid-template-columns:repeat(auto-fill,minmax(460px,1fr));gap:1rem}
@@ -143,8 +143,8 @@ def _uav_table(data: dict, sc: Scenario) -> str:
         u = by_id.get(row["id"])
         rows.append([
             html.escape(row["id"]), html.escape(str(row["status"])),
-            f"({u.start_km[0]:g}, {u.start_km[1]:g})" if u else "–",
-            f"({u.target_km[0]:g}, {u.target_km[1]:g})" if u else "–",
+            f"({u.start_km[0]:g},&nbsp;{u.start_km[1]:g})" if u else "–",
+            f"({u.target_km[0]:g},&nbsp;{u.target_km[1]:g})" if u else "–",
             f"{u.speed_mps[0]:g}–{u.speed_mps[1]:g}" if u else "–",
             _f(row["length_km"], ".2f"), _f(row["speed_mps"]), _f(row["eta_s"]),
             _f(row["arrival_s"]), _f(row["threat"], ".3f"),
