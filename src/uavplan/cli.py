@@ -59,7 +59,7 @@ def _main(
         "--version", callback=_version, is_eager=True, help="Print the version and exit.")
     ] = False,
 ) -> None:
-    """Coordinated multi-UAV trajectory planning and replanning (Max-Min ACO)."""
+    """The options before the command (the app's help is the Typer's)."""
 
 
 def _guard(fn):
@@ -152,7 +152,7 @@ def _plain(*cells) -> list[Text]:
 
 
 def print_plan(plan, console: Console = out) -> None:
-    """A short table of a team plan (its warnings are printed by :func:`_plan_warnings`)."""
+    """A short table of a team plan (its warnings are printed by :func:`_print_warnings`)."""
     table = Table(title=Text(f"{plan.scenario} — {plan.planner}, seed {plan.seed}"))
     for col in ("UAV", "status", "length km", "flown km", "cost", "speed m/s", "arrival s",
                 "turn r km"):
@@ -169,8 +169,7 @@ def print_plan(plan, console: Console = out) -> None:
     console.print(
         f"team ETA: {_fmt(plan.eta_s)} s   status: {plan.status}   shared nodes: "
         f"{plan.shared_nodes}   crossings: {plan.crossings}   min separation: "
-        f"{_fmt(plan.min_separation_km, '.2f')} km   plan time: {plan.plan_s * 1000:.0f} ms",
-        markup=False, emoji=False,
+        f"{_fmt(plan.min_separation_km, '.2f')} km   plan time: {plan.plan_s * 1000:.0f} ms"
     )
     for a, b, k in plan.conflict_pairs:
         console.print(f"conflict: {a} and {b} share {k} node(s)", markup=False, emoji=False)
@@ -180,7 +179,7 @@ def print_plan(plan, console: Console = out) -> None:
             console.print(f"{u.id} can arrive in {w} s", markup=False, emoji=False)
 
 
-def _plan_warnings(data: dict) -> None:
+def _print_warnings(data: dict) -> None:
     """Every warning of a result or a mission file's plans, one ``warning:`` line each."""
     from .outputs import is_mission, mission_warnings, plan_warnings
 
@@ -234,7 +233,7 @@ def plan(
     write_json(out_path, data)
     if not quiet:
         print_plan(result, out)
-        _plan_warnings(data)
+        _print_warnings(data)
         out.print(f"wrote {out_path}")
 
 
@@ -278,7 +277,7 @@ def print_mission(mission, console: Console = out,
     console.print(
         f"replans: {mission.replans}   arrival spread: {_fmt(mission.arrival_spread_s, '.3f')} s"
         f"   closest approach: {_fmt(mission.min_separation_km, '.2f')} km   status: "
-        f"{mission.status}   simulated in {mission.simulate_s:.2f} s", markup=False, emoji=False,
+        f"{mission.status}   simulated in {mission.simulate_s:.2f} s"
     )
 
 
@@ -301,7 +300,7 @@ def _run_mission(sc: Scenario, out_dir: Path, quiet: bool) -> dict:
     write_json(out_dir / "mission.json", data)
     if not quiet:
         print_mission(mission, out, warnings=mission_warnings(data))
-        _plan_warnings(data)
+        _print_warnings(data)
         out.print(f"wrote {out_dir / 'mission.json'}")
     return data
 
@@ -354,7 +353,7 @@ def demo(
     sc = builtin_scenario("paper_three_uav")
     report = out_dir / "report.html"
     _check_folder(out_dir)
-    _refuse_existing([out_dir / "mission.json", report], force=True)
+    _refuse_existing([out_dir / "mission.json", report], force=True)  # folders only
     out_dir.mkdir(exist_ok=True)
     data = _run_mission(sc, out_dir, quiet=False)
     with _progress_bar("writing the report", False) as step:
@@ -688,14 +687,14 @@ def print_bench(result, console: Console = out) -> None:
         text = col in ("suite", "planner")
         table.add_column(col, justify="left" if text else "right", no_wrap=text)
     for r in result.rows:
-        table.add_row(*_plain(
+        table.add_row(
             r["suite"], r["planner"], str(r["runs"]), _fmt(r["plan_s_median"], ".3f"),
             _fmt(r["plan_s_max"], ".3f"), _fmt(r["cost_ratio_median"], ".4f"),
             _fmt(r["cost_ratio_worst"], ".4f"),
             f"{r['shared_nodes']} ({r['runs_with_shared_nodes']})", str(r["crossings"]),
             f"{r['eta_found']}/{r['runs']}", _fmt(r["eta_s"]), str(r["turn_violations"]),
             _fmt(r["peak_rss_mb"], ".0f"),
-        ))
+        )
     # wide enough for every column, on a narrow terminal too (a pipe counts as 80 wide)
     wide = Console(file=console.file, width=max(console.width, 180), highlight=False,
                    markup=False, emoji=False, force_terminal=console.is_terminal,

@@ -426,7 +426,7 @@ def mission_warnings(data: dict) -> list[tuple[int | None, str]]:
                if e["kind"] == "replan" and e.get("uav") is None]
     out = []
     for k, plan in enumerate(plans_of(data)):
-        event = None if k == 0 else replans[min(k, len(replans)) - 1] if replans else None
+        event = replans[min(k, len(replans)) - 1] if k and replans else None
         label = "pre-plan" if k == 0 else f"replan {k}"
         out += [(event, f"{label}: {text}") for text in plan_warnings(plan)]
     return out

@@ -523,11 +523,12 @@ def describe_errors(err: ValidationError, model: type[BaseModel] | None = None) 
         loc, kind = tuple(e["loc"]), e["type"]
         where = _where(loc)
         if kind == "missing":
-            twin = f"{str(loc[-1]).removesuffix('_km')}_latlon" if loc else ""
-            parent = e.get("input")
-            if loc in meant or (isinstance(parent, dict) and parent.get(twin) is not None):
+            name = loc[-1] if loc else None
+            twin = name[:-3] + "_latlon" if isinstance(name, str) and name.endswith("_km") else ""
+            given = e.get("input")
+            if loc in meant or twin and isinstance(given, dict) and given.get(twin) is not None:
                 continue
-            if twin in (getattr(_model_at(model, loc[:-1]), "model_fields", None) or {}):
+            if twin in getattr(_model_at(model, loc[:-1]), "model_fields", {}):
                 lines.append(f"{where}: Field required (or give {twin})")
                 continue
         if kind == "extra_forbidden":
@@ -559,8 +560,8 @@ def parse_scenario(data: object, source: str = "scenario", max_errors: int = MAX
     Raises
     ------
     ScenarioError
-        With one line per problem (at most ``max_errors``, and a last line saying how many
-        more there are), each starting with ``source``.
+        With one line per problem, each starting with ``source``: at most ``max_errors``,
+        and then, if ``max_errors`` is above 1, a line saying how many more there are.
     """
     if not isinstance(data, dict):
         raise ScenarioError(f"{source}: the scenario must be a mapping, got {type(data).__name__}")
