@@ -582,3 +582,98 @@ def smooth_pieces(points, min_radius_km: float, hold_loops: int = 0,
         loop = [ARC, x0, y0, cx, cy, hold_radius_km, left * 2.0 * np.pi * hold_loops]
         pieces = np.concatenate([[loop], pieces])
     return pieces, _cumulative(pieces)
+
+
+# -- space-time separation: where each UAV is, from its trajectories, sampled densely ---------
+
+
+def _leg_clock(leg):
+    """Times and arc lengths at which a leg's speed changes, and its end: the arc length
+    flown is the linear interpolation between them."""
+    length = leg.trajectory.length_km
+    speeds = np.atleast_1d(np.asarray(leg.speed_mps, dtype=float))
+    starts = [0.0] if leg.speed_from_km is None else list(leg.speed_from_km)
+    s_knots, t_knots = [0.0], [float(leg.t0_s)]
+    for k, v in enumerate(speeds):
+        end = min(starts[k + 1] if k + 1 < len(starts) else length, length)
+        if end > s_knots[-1]:
+            t_knots.append(t_knots[-1] + (end - s_knots[-1]) * 1000.0 / v)
+            s_knots.append(end)
+    return np.array(t_knots), np.array(s_knots)
+
+
+def legs_positions(legs, t_s) -> np.ndarray:
+    """Positions ``(n, 2)`` of a UAV flying ``legs`` (each until the next one's ``t0_s``) at
+    times ``t_s``: its start before the first leg, NaN after the end of the last."""
+    t = np.asarray(t_s, dtype=float)
+    out = np.full((len(t), 2), np.nan)
+    out[t < legs[0].t0_s] = legs[0].trajectory.at(0.0)
+    for k, leg in enumerate(legs):
+        t_knots, s_knots = _leg_clock(leg)
+        until = legs[k + 1].t0_s if k + 1 < len(legs) else t_knots[-1]
+        on = (t >= leg.t0_s) & ((t < until) if k + 1 < len(legs) else (t <= until))
+        out[on] = leg.trajectory.at(np.interp(t[on], t_knots, s_knots))
+    return out
+
+
+def legs_boundaries(legs) -> np.ndarray:
+    """The times of every piece end and speed change of ``legs`` (and their cuts)."""
+    times = []
+    for k, leg in enumerate(legs):
+        t_knots, s_knots = _leg_clock(leg)
+        t_piece = np.interp(leg.trajectory.cum_km, s_knots, t_knots)
+        until = legs[k + 1].t0_s if k + 1 < len(legs) else np.inf
+        times.extend(x for x in np.concatenate([t_knots, t_piece]) if x <= until)
+    return np.unique(times)
+
+
+def sampled_distances(legs_a, legs_b, step_s):
+    """Times every ``step_s`` over the time both UAVs exist, with both UAVs' piece
+    boundaries, and the two UAVs' positions and distance at each."""
+    t_lo = min(legs_a[0].t0_s, legs_b[0].t0_s)
+    t_hi = min(_leg_clock(legs_a[-1])[0][-1], _leg_clock(legs_b[-1])[0][-1])
+    t = np.unique(np.concatenate([np.arange(t_lo, t_hi, step_s), [t_hi],
+                                  legs_boundaries(legs_a), legs_boundaries(legs_b)]))
+    t = t[(t >= t_lo) & (t <= t_hi)]
+    pa, pb = legs_positions(legs_a, t), legs_positions(legs_b, t)
+    return t, pa, pb, np.hypot(*(pa - pb).T)
+
+
+def sampled_conflicts(legs_a, legs_b, separation_km, step_s, shared_tol_km=1e-6):
+    """The pair's conflicts on dense samples, straight from the model: closer than the
+    separation, unless both have not yet left the disc about the start they share, or
+    both have entered the disc about the target they share for good. Returns the least
+    non-exempt sampled distance and, per run of conflicting samples, ``(first time, last
+    time, least distance, its time)``."""
+    t, pa, pb, d = sampled_distances(legs_a, legs_b, step_s)
+    exempt = np.zeros(len(t), dtype=bool)
+    ends = []
+    for legs, p in ((legs_a, pa), (legs_b, pb)):
+        start = legs[0].trajectory.at(0.0)
+        target = legs[-1].trajectory.at(legs[-1].trajectory.length_km)
+        near_start = np.hypot(*(p - start).T) < separation_km
+        near_target = np.hypot(*(p - target).T) < separation_km
+        departing = np.logical_and.accumulate(near_start)  # never left since departure
+        arriving = np.logical_and.accumulate(near_target[::-1])[::-1]  # inside from now on
+        ends.append((start, target, departing, arriving))
+    (sa, ta, dep_a, arr_a), (sb, tb, dep_b, arr_b) = ends
+    if math.dist(sa, sb) <= shared_tol_km:
+        exempt |= dep_a & dep_b
+    if math.dist(ta, tb) <= shared_tol_km:
+        exempt |= arr_a & arr_b
+    free = ~exempt
+    least = float(d[free].min()) if free.any() else None
+    runs = []
+    bad = free & (d < separation_km)
+    k = 0
+    while k < len(t):
+        if not bad[k]:
+            k += 1
+            continue
+        m = k
+        while m + 1 < len(t) and bad[m + 1]:
+            m += 1
+        i = k + int(np.argmin(d[k : m + 1]))
+        runs.append((float(t[k]), float(t[m]), float(d[i]), float(t[i])))
+        k = m + 1
+    return least, runs
