@@ -1,5 +1,5 @@
-"""Slow, obvious twins of the numba kernels in ``uavplan.aco._kernels`` and the smoother,
-and a brute force.
+"""Slow, obvious twins of the numba kernels in ``uavplan.aco._kernels``, the smoother and
+the separation check, and a brute force.
 
 Each twin follows the kernel's description, not its code: plain Python loops, sets for
 visited nodes, lists for candidates, value iteration instead of a heap. Where the kernel

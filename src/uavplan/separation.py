@@ -224,7 +224,8 @@ def _leg_rows(leg: Leg) -> np.ndarray:
     speeds = np.atleast_1d(np.asarray(leg.speed_mps, dtype=float))
     starts = np.zeros(1) if leg.speed_from_km is None else np.atleast_1d(
         np.asarray(leg.speed_from_km, dtype=float))
-    if starts.shape != speeds.shape or starts[0] != 0.0 or np.any(np.diff(starts) <= 0):
+    if (starts.shape != speeds.shape or starts[0] != 0.0 or not np.all(np.diff(starts) > 0)
+            or not np.all(np.isfinite(starts))):
         raise ValueError("speed_from_km must start at 0, increase and give one arc length "
                          f"per speed: {starts.tolist()} for {speeds.tolist()}")
     if not np.all(speeds > 0) or not np.all(np.isfinite(speeds)):
