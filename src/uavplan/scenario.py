@@ -15,6 +15,7 @@ from pydantic import (
     Field,
     ValidationError,
     field_validator,
+    model_serializer,
     model_validator,
 )
 
@@ -134,13 +135,20 @@ class ThreatUpdate(InputModel):
 
 
 class Uav(InputModel):
-    """One UAV: start, target, speed range and the smallest turn radius it can fly."""
+    """One UAV: start, target, speed range and the smallest turn radius it can fly.
+
+    Without ``max_bank_deg`` every turn has radius ``min_turn_radius_km`` whatever the
+    speed. With it, the least turn radius at speed ``v`` is ``v^2 / (g tan(max_bank_deg))``
+    (a coordinated level turn, ``g = 9.80665 m/s^2``), and ``min_turn_radius_km``, when
+    written in the file, is a floor on that radius.
+    """
 
     id: str = Field(min_length=1, max_length=64)
     start_km: Point
     target_km: Point
     speed_mps: tuple[PositiveFloat, PositiveFloat]
     min_turn_radius_km: PositiveFloat = 0.5
+    max_bank_deg: float | None = Field(None, gt=0, le=85)
 
     @field_validator("speed_mps")
     @classmethod
@@ -154,6 +162,15 @@ class Uav(InputModel):
         if self.start_km == self.target_km:
             raise ValueError(f"start_km equals target_km {list(self.start_km)}")
         return self
+
+    @model_serializer(mode="wrap")
+    def _as_written(self, handler):
+        # with a bank limit, min_turn_radius_km counts only when the file gives it: a dump
+        # read back must not turn the default into a floor
+        data = handler(self)
+        if self.max_bank_deg is not None and "min_turn_radius_km" not in self.model_fields_set:
+            data.pop("min_turn_radius_km", None)
+        return data
 
 
 Algorithm = Literal["aco", "exact", "prioritized", "ant-system"]
@@ -174,6 +191,9 @@ class Planner(InputModel):
     ``conflict_cost`` is what one node shared by two UAVs counts in that total (2000: as
     much as a km inside a threat for each of the two, with the default keep-out term, or
     8000 km of extra path); the ``earliest`` rule avoids shared nodes at any price.
+    ``shortcut`` replaces runs of mesh steps in the flown trajectory by straight segments
+    wherever that does not raise the path's planning cost (the mesh path itself, its
+    waypoints and its cost stay as they are).
     """
 
     algorithm: Algorithm = "aco"
@@ -195,6 +215,7 @@ class Planner(InputModel):
     eta: Literal["cheapest", "earliest"] = "cheapest"
     conflict_cost: float = Field(2000.0, gt=0)
     time_limit_s: PositiveFloat | None = None
+    shortcut: bool = True
 
     @field_validator("max_turn_deg")
     @classmethod
@@ -382,6 +403,7 @@ BUILTIN_SCENARIOS = (
     "paper_two_uav_one_target",
     "paper_two_uav_common_target",
     "threat_update",
+    "small_fixed_wing",
 )
 
 
