@@ -1,5 +1,5 @@
-"""Slow, obvious twins of the numba kernels in ``uavplan.aco._kernels`` and the smoother,
-and a brute force.
+"""Slow, obvious twins of the numba kernels in ``uavplan.aco._kernels``, the smoother and its
+shortcuts, and a brute force.
 
 Each twin follows the kernel's description, not its code: plain Python loops, sets for
 visited nodes, lists for candidates, value iteration instead of a heap. Where the kernel
@@ -582,3 +582,188 @@ def smooth_pieces(points, min_radius_km: float, hold_loops: int = 0,
         loop = [ARC, x0, y0, cx, cy, hold_radius_km, left * 2.0 * np.pi * hold_loops]
         pieces = np.concatenate([[loop], pieces])
     return pieces, _cumulative(pieces)
+
+
+# -- shortcuts (the issue's any-angle trajectories): plain loops over everything ---------------
+
+MARGIN_SHARE = 0.01  # uavplan.mesh.MARGIN_SHARE, written out
+
+
+def seg_dist(p, a, b) -> float:
+    """Distance from point ``p`` to the segment ``a -> b``."""
+    ax, ay = a
+    dx, dy = b[0] - ax, b[1] - ay
+    ll = dx * dx + dy * dy
+    t = 0.0 if ll == 0 else ((p[0] - ax) * dx + (p[1] - ay) * dy) / ll
+    t = min(max(t, 0.0), 1.0)
+    return math.hypot(p[0] - (ax + t * dx), p[1] - (ay + t * dy))
+
+
+def segment_parts(p, q, threats, step_km, margin_km):
+    """``(threat, inside_km, near_km, entered)`` of one segment: cut into ``ceil(L / step)``
+    equal sub-segments, each with Eq. 2's five samples, every sub-segment against every
+    threat (``((x, y), radius, grade)``); ``entered``: the threats it comes inside of."""
+    length = math.dist(p, q)
+    if length == 0:
+        return 0.0, 0.0, 0.0, set()
+    n = max(math.ceil(length / step_km * (1 - 1e-12)), 1)
+    sub = length / n
+    threat = inside = near = 0.0
+    entered = set()
+    for s in range(n):
+        a = (p[0] + (q[0] - p[0]) * (s / n), p[1] + (q[1] - p[1]) * (s / n))
+        b = (p[0] + (q[0] - p[0]) * ((s + 1) / n), p[1] + (q[1] - p[1]) * ((s + 1) / n))
+        level = 0
+        for k, ((cx, cy), radius, grade) in enumerate(threats):
+            d = seg_dist((cx, cy), a, b)
+            if d < radius:
+                level = 2
+                entered.add(k)
+            elif d < radius + margin_km:
+                level = max(level, 1)
+            for t in (0.1, 0.3, 0.5, 0.7, 0.9):
+                x = p[0] + (q[0] - p[0]) * ((s + t) / n)
+                y = p[1] + (q[1] - p[1]) * ((s + t) / n)
+                r = math.dist((x, y), (cx, cy)) / radius
+                if r < 1:
+                    threat += sub * grade / max(r, 1e-3) ** 4
+        inside += sub if level == 2 else 0.0
+        near += sub if level == 1 else 0.0
+    return threat, inside, near, entered
+
+
+def planning_cost(p, q, threats, weight, step_km, keep_out, margin_km) -> float:
+    """Eq. 3 plus the keep-out term of one segment."""
+    threat, inside, near, _ = segment_parts(p, q, threats, step_km, margin_km)
+    return weight * threat + (1 - weight) * math.dist(p, q) \
+        + keep_out * (inside + MARGIN_SHARE * near)
+
+
+def flown_cost(points, threats, weight, step_km, keep_out, margin_km):
+    """``(total, threat, fuel, keep_out)`` of a polyline, segment by segment."""
+    threat = fuel = inside = near = 0.0
+    for p, q in zip(points[:-1], points[1:], strict=True):
+        th, ins, nr, _ = segment_parts(p, q, threats, step_km, margin_km)
+        threat += th
+        fuel += math.dist(p, q)
+        inside += ins
+        near += nr
+    return (weight * threat + (1 - weight) * fuel, threat, fuel,
+            keep_out * (inside + MARGIN_SHARE * near))
+
+
+def arc_points(a, centre, radius, sweep, n=2000):
+    """``n + 1`` points along the arc of ``centre`` from ``a`` by ``sweep``."""
+    a0 = math.atan2(a[1] - centre[1], a[0] - centre[0])
+    return [(centre[0] + radius * math.cos(a0 + sweep * k / n),
+             centre[1] + radius * math.sin(a0 + sweep * k / n)) for k in range(n + 1)]
+
+
+def corner_cuts(a, v, b, centre, radius, sweep, threat) -> bool:
+    """Whether the fillet of corner ``a -> v -> b`` reaches a threat the corner keeps out of:
+    some point of the arc inside it, or its centre between the corner and the arc."""
+    (cx, cy), r_t, _ = threat
+    if seg_dist((cx, cy), a, v) < r_t or seg_dist((cx, cy), v, b) < r_t:
+        return False
+    if min(math.dist(p, (cx, cy)) for p in arc_points(a, centre, radius, sweep)) < r_t:
+        return True
+
+    def side(p, q):
+        return (q[0] - p[0]) * (cy - p[1]) - (q[1] - p[1]) * (cx - p[0])
+
+    signs = [side(a, v), side(v, b), side(b, a)]
+    in_triangle = all(x >= 0 for x in signs) or all(x <= 0 for x in signs)
+    return in_triangle and math.dist((cx, cy), centre) > radius
+
+
+def corner_fits(p, v, b, before_km, radius, threats):
+    """``(fits, tangent)`` of an arc of ``radius`` at corner ``p -> v -> b``."""
+    lin, lout = math.dist(p, v), math.dist(v, b)
+    ui = ((v[0] - p[0]) / lin, (v[1] - p[1]) / lin)
+    uo = ((b[0] - v[0]) / lout, (b[1] - v[1]) / lout)
+    cross = ui[0] * uo[1] - ui[1] * uo[0]
+    dot = ui[0] * uo[0] + ui[1] * uo[1]
+    if abs(cross) <= 1e-9 and dot > 0:
+        return True, 0.0
+    theta = math.atan2(cross, dot)
+    tangent = radius * math.tan(min(abs(theta), math.pi - 1e-6) / 2)
+    if before_km + tangent > lin or tangent > lout:
+        return False, tangent
+    a = (v[0] - ui[0] * tangent, v[1] - ui[1] * tangent)
+    e = (v[0] + uo[0] * tangent, v[1] + uo[1] * tangent)
+    side = 1.0 if theta > 0 else -1.0
+    centre = (a[0] - side * radius * ui[1], a[1] + side * radius * ui[0])
+    return not any(corner_cuts(a, v, e, centre, radius, theta, t) for t in threats), tangent
+
+
+def shortcut(points, threats, weight, step_km, keep_out, margin_km, radius, keep_first=False):
+    """The waypoints kept (indices): from each kept waypoint, the farthest later one reachable
+    by a segment that costs no more than the path between them (to 1e-12), enters no threat
+    that stretch of path stays out of, and whose corner takes an arc of ``radius``; failing
+    the corner, the farthest that meets the rest. Points are distinct in a row."""
+    pts = [tuple(map(float, p)) for p in points]
+    n = len(pts)
+    if n < 3:
+        return list(range(n))
+    edges = [segment_parts(pts[e], pts[e + 1], threats, step_km, margin_km)
+             for e in range(n - 1)]
+
+    def run(i, j):
+        cost = sum(weight * edges[e][0] + (1 - weight) * math.dist(pts[e], pts[e + 1])
+                   + keep_out * (edges[e][1] + MARGIN_SHARE * edges[e][2]) for e in range(i, j))
+        return cost, set().union(*(edges[e][3] for e in range(i, j)))
+
+    kept, i, prev, before = [0], 0, None, 0.0
+    if keep_first:
+        hop = 1
+        u = (pts[1][0] - pts[0][0], pts[1][1] - pts[0][1])
+        while hop + 1 < n:
+            w = (pts[hop + 1][0] - pts[0][0], pts[hop + 1][1] - pts[0][1])
+            if abs(u[0] * w[1] - u[1] * w[0]) > 1e-9 * math.hypot(*u) * math.hypot(*w) \
+                    or u[0] * w[0] + u[1] * w[1] <= 0:
+                break
+            hop += 1
+        kept.append(hop)
+        i, prev = hop, 0
+    while i < n - 1:
+        good = []  # (j, corner fits, tangent) of every segment allowed from i
+        for j in range(i + 1, n):
+            if pts[j] == pts[i]:
+                continue
+            budget, entered_run = run(i, j)
+            _, _, _, entered = segment_parts(pts[i], pts[j], threats, step_km, margin_km)
+            ok = j == i + 1 or (
+                planning_cost(pts[i], pts[j], threats, weight, step_km, keep_out, margin_km)
+                <= budget + 1e-12 * abs(budget) and entered <= entered_run)
+            if ok:
+                fits, t = (True, 0.0) if prev is None else corner_fits(
+                    pts[prev], pts[i], pts[j], before, radius, threats)
+                good.append((j, fits, t))
+        fitting = [g for g in good if g[1]]
+        j, _, t = max(fitting) if fitting else max(good)
+        kept.append(j)
+        prev, i, before = i, j, t
+    return kept
+
+
+def turn_envelope(traj, speed_of_s, step_km: float):
+    """``(largest bank in degrees, smallest radius)`` measured on the trajectory's shape: the
+    circle through each three consecutive points sampled every ``step_km`` or closer within
+    each piece (straight stretches give none), at the speed ``speed_of_s(arc length)``."""
+    best_bank, best_r = 0.0, math.inf
+    for k in range(len(traj.pieces)):
+        s0, s1 = traj.cum_km[k], traj.cum_km[k + 1]
+        n = max(int(math.ceil((s1 - s0) / step_km)), 2)
+        s = np.linspace(s0, s1, n + 1)
+        pts = traj.at(s)
+        for m in range(1, n):
+            a, b, c = pts[m - 1], pts[m], pts[m + 1]
+            area2 = abs((b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0]))
+            sides = math.dist(a, b) * math.dist(b, c) * math.dist(a, c)
+            if sides == 0 or area2 <= 1e-9 * sides ** (2 / 3):
+                continue
+            r = sides / (2 * area2)  # circumradius: a b c / (4 area)
+            v = speed_of_s(s[m])
+            best_r = min(best_r, r)
+            best_bank = max(best_bank, math.degrees(math.atan(v * v / (9.80665 * r * 1000))))
+    return best_bank, (best_r if math.isfinite(best_r) else None)

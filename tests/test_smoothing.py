@@ -8,7 +8,9 @@ import naive
 import numpy as np
 import pytest
 
-from uavplan.smoothing import merge_collinear, smooth_path
+from uavplan.mesh import Mesh
+from uavplan.smoothing import flown_cost, merge_collinear, shortcut, smooth_path
+from uavplan.threats import ThreatDisc
 
 LINE, ARC = 0, 1
 
@@ -177,3 +179,177 @@ def test_smoother_matches_twin(hold):
         traj = smooth_path(pts, radius, *hold)
         pieces, cum = naive.smooth_pieces(pts, radius, *hold)
         assert np.array_equal(traj.pieces, pieces) and np.array_equal(traj.cum_km, cum)
+
+
+# -- shortcuts and the cost on the continuous geometry -----------------------------------------
+
+def mesh_walk(rng, n_steps: int, h: float, start=(5.0, 5.0)) -> np.ndarray:
+    """A mesh-like path: 8-connected steps of spacing ``h``, turns of at most 45 degrees,
+    no node twice."""
+    steps = [(1, 0), (1, 1), (0, 1), (-1, 1), (-1, 0), (-1, -1), (0, -1), (1, -1)]
+    d = int(rng.integers(8))
+    node = (round(start[0] / h), round(start[1] / h))
+    path, seen = [node], {node}
+    for _ in range(n_steps):
+        options = [(d + t) % 8 for t in (-1, 0, 0, 0, 1)]
+        rng.shuffle(options)
+        for e in options:
+            nxt = (node[0] + steps[e][0], node[1] + steps[e][1])
+            if nxt not in seen:
+                d, node = e, nxt
+                path.append(node)
+                seen.add(node)
+                break
+        else:
+            break
+    return np.array(path, dtype=float) * h
+
+
+def random_case(seed: int, keep_out: float = 1000.0):
+    """A mesh of random threats and a random mesh-like path across it."""
+    rng = np.random.default_rng(seed)
+    h = float(rng.choice([0.1, 0.5, 1.0]))
+    size = 30 * h
+    threats = [ThreatDisc(*rng.uniform(0, size, 2), float(rng.uniform(1, 5) * h),
+                          float(rng.uniform(0.5, 2.5))) for _ in range(int(rng.integers(0, 7)))]
+    mesh = Mesh(size, size, h, threats, 0.75, keep_out, float(rng.uniform(0, 0.3) * h))
+    pts = mesh_walk(rng, int(rng.integers(2, 40)), h, (size / 2, size / 2))
+    radius = float(rng.uniform(0.05, 1.5) * h)
+    return mesh, pts, radius
+
+
+def as_naive(mesh):
+    return [((t.x_km, t.y_km), t.radius_km, t.grade) for t in mesh.threats]
+
+
+def test_zigzag_with_no_threat_between_becomes_one_straight_segment():
+    zig = np.array([(0, 0), (1, 1), (2, 1), (3, 2), (4, 2), (5, 3), (6, 3), (7, 4)], float)
+    mesh = Mesh(10, 10, 1.0, [ThreatDisc(3, 7, 1.5, 1.0)], 0.75, 1000.0, 0.04)
+    kept = shortcut(zig, mesh, 0.5)
+    assert kept.tolist() == [0, 7]
+    traj = smooth_path(zig[kept], 0.5)
+    assert traj.min_radius_km is None
+    assert traj.length_km == pytest.approx(math.hypot(7, 4))
+
+
+def test_shortcut_goes_round_a_threat_the_path_goes_round():
+    # a detour over a threat on the straight line: the shortcut keeps out of it, and costs less
+    pts = np.array([(5, 5), (6, 6), (7, 7), (8, 8), (9, 8), (10, 8), (11, 8), (12, 7), (13, 6),
+                    (14, 5), (15, 5)], float)
+    mesh = Mesh(20, 20, 1.0, [ThreatDisc(10, 5, 2.5, 1.0)], 0.75, 1000.0, 0.04)
+    kept = shortcut(pts, mesh, 0.5)
+    assert 2 < len(kept) < len(pts)
+    flown = pts[kept]
+    for p, q in zip(flown[:-1], flown[1:], strict=True):
+        assert naive.seg_dist((10, 5), p, q) >= 2.5 + 0.04
+    assert flown_cost(flown, mesh).planning < flown_cost(pts, mesh).planning
+
+
+@pytest.mark.parametrize("keep_out", [1000.0, 0.0])
+def test_shortcut_never_enters_a_threat_the_path_keeps_out_of_nor_costs_more(keep_out):
+    """Random threats, random mesh-like paths: each segment of the shortcut enters only
+    threats the stretch of path it replaces enters (so none the path avoids, even with the
+    paper's soft costs alone), and the planning cost never rises."""
+    for seed in range(150):
+        mesh, pts, radius = random_case(seed, keep_out)
+        kept = shortcut(pts, mesh, radius)
+        assert kept[0] == 0 and kept[-1] == len(pts) - 1 and np.all(np.diff(kept) > 0)
+        for i, j in zip(kept[:-1], kept[1:], strict=True):
+            for t in mesh.threats:
+                c = (t.x_km, t.y_km)
+                if naive.seg_dist(c, pts[i], pts[j]) < t.radius_km:
+                    assert any(naive.seg_dist(c, pts[e], pts[e + 1]) < t.radius_km
+                               for e in range(i, j)), seed
+        before = flown_cost(pts, mesh).planning
+        assert flown_cost(pts[kept], mesh).planning <= before * (1 + 1e-9) + 1e-12, seed
+
+
+def test_shortcut_matches_twin():
+    """The compiled greedy keeps the twin's waypoints."""
+    shortened = 0
+    for seed in range(80):
+        mesh, pts, radius = random_case(seed)
+        keep_first = seed % 4 == 0
+        kept = shortcut(pts, mesh, radius, keep_first)
+        twin = naive.shortcut(pts, as_naive(mesh), mesh.threat_weight, mesh.spacing_km,
+                              mesh.keep_out_per_km, mesh.keep_out_margin_km, radius, keep_first)
+        assert kept.tolist() == twin, seed
+        shortened += len(kept) < len(merge_collinear(pts))
+    assert shortened > 40
+
+
+def test_a_heading_keeps_the_first_leg():
+    pts = np.array([(0, 0), (1, 0), (2, 0), (3, 1), (4, 2), (5, 3), (6, 3)], float)
+    mesh = Mesh(10, 10, 1.0, [], 0.75, 1000.0, 0.04)
+    assert shortcut(pts, mesh, 0.3).tolist() == [0, 6]
+    kept = shortcut(pts, mesh, 0.3, keep_first_leg=True)
+    assert kept[:2].tolist() == [0, 2]
+
+
+def test_flown_cost_matches_twin_and_the_mesh_on_mesh_edges():
+    for seed in range(60):
+        mesh, pts, _ = random_case(seed)
+        got = flown_cost(pts, mesh)
+        twin = naive.flown_cost(pts, as_naive(mesh), mesh.threat_weight, mesh.spacing_km,
+                                mesh.keep_out_per_km, mesh.keep_out_margin_km)
+        assert (got.total, got.threat, got.fuel, got.keep_out) == pytest.approx(twin, rel=1e-12,
+                                                                                 abs=1e-12)
+    # an axis step is one sub-segment: Eq. 2 exactly as the mesh has it
+    mesh = Mesh(10, 10, 1.0, [ThreatDisc(4.2, 3.1, 2.0, 1.5)], 0.75, 0.0, 0.0)
+    for node, d in ((mesh.node_at(3, 3), 0), (mesh.node_at(4, 2), 2)):
+        p = mesh.xy(node)
+        q = mesh.xy(mesh.neighbor[node, d])
+        assert flown_cost([p, q], mesh).threat == pytest.approx(mesh.threat_cost[node, d],
+                                                                rel=1e-12)
+
+
+def test_long_segment_threat_cost_is_integrated_finely():
+    """Five samples over a 20 km segment would miss a 1 km threat between them; sub-segments
+    of the mesh spacing do not."""
+    mesh = Mesh(30, 30, 1.0, [ThreatDisc(11.0, 5.0, 1.0, 2.0)], 0.75, 1000.0, 0.0)
+    cost = flown_cost([(0, 5), (20, 5)], mesh)
+    assert cost.threat > 0 and cost.keep_out == pytest.approx(2 * 1000.0)
+    assert flown_cost([(0, 5), (20, 5)], Mesh(30, 30, 1.0)).threat == 0
+
+
+def test_corner_threat_kernel_matches_twin():
+    """Whether a fillet reaches a threat its corner keeps out of: the compiled closed form
+    against points sampled along the arc."""
+    from uavplan.smoothing import _cuts_threat
+
+    rng = np.random.default_rng(11)
+    hits = 0
+    for _ in range(400):
+        turn = float(rng.uniform(0.2, 2.8)) * rng.choice([-1.0, 1.0])
+        radius = float(rng.uniform(0.2, 2.0))
+        tangent = radius * math.tan(abs(turn) / 2)
+        v = np.array([0.0, 0.0])
+        u_in = np.array([1.0, 0.0])
+        u_out = np.array([math.cos(turn), math.sin(turn)])
+        a, b = v - u_in * tangent, v + u_out * tangent
+        side = 1.0 if turn > 0 else -1.0
+        centre = a + side * radius * np.array([0.0, 1.0])
+        # threats about the arc, inside and outside its circle, beyond its ends too
+        a0 = math.atan2(a[1] - centre[1], a[0] - centre[0])
+        ang = a0 + turn * float(rng.uniform(-0.3, 1.3))
+        out = radius / math.cos(turn / 2)  # the corner's distance from the centre
+        q = centre + float(rng.uniform(0.8 * radius, out)) * np.array([math.cos(ang),
+                                                                       math.sin(ang)])
+        r_t = float(rng.uniform(0.02, 0.5)) * (out - radius)
+        got = _cuts_threat(q[0], q[1], r_t, a[0], a[1], v[0], v[1], b[0], b[1], centre[0],
+                           centre[1], radius, turn)
+        want = naive.corner_cuts(tuple(a), tuple(v), tuple(b), tuple(centre), radius, turn,
+                                 (tuple(q), r_t, 1.0))
+        assert got == want
+        hits += got
+    assert 20 < hits < 360
+
+
+def test_cost_of_a_trajectory_is_measured_on_its_arcs():
+    mesh = Mesh(20, 20, 1.0, [ThreatDisc(6.0, 1.5, 1.5, 1.0)], 0.75, 1000.0, 0.05)
+    traj = smooth_path([(0, 0), (5, 0), (5, 5)], 2.0)
+    cost = flown_cost(traj, mesh)
+    assert cost.fuel == traj.length_km
+    dense = flown_cost(traj.sample(0.01), mesh)
+    assert cost.threat == pytest.approx(dense.threat, rel=0.05)
+    assert cost.total == pytest.approx(0.75 * cost.threat + 0.25 * cost.fuel)

@@ -1,19 +1,30 @@
-"""Trajectory smoother (SPEC §5): merge collinear steps, fillet corners with circular arcs.
+"""Trajectory smoother (SPEC §5): shortcut mesh steps, merge collinear steps, fillet corners
+with circular arcs.
 
 A :class:`Trajectory` is a chain of straight lines and circular arcs, parametrised by
 arc length. Holding loops (full circles flown before the path, used when simultaneous
 arrival needs a longer route) are arcs too.
+
+The planners' paths move in 45-degree steps between mesh nodes. :func:`shortcut` replaces
+runs of them by straight segments wherever that does not raise the path's planning cost
+measured on the continuous geometry (:func:`flown_cost`), and :func:`smooth_path` then
+fillets the corners that remain.
 """
 
 from __future__ import annotations
 
 import bisect
+import math
 from dataclasses import dataclass
 
 import numpy as np
 from numba import njit
 
-__all__ = ["Trajectory", "smooth_path", "merge_collinear"]
+from .mesh import MARGIN_SHARE
+from .threats import SAMPLE_T
+
+__all__ = ["Trajectory", "smooth_path", "merge_collinear", "FlownCost", "flown_cost",
+           "shortcut"]
 
 _LINE, _ARC = 0, 1
 
@@ -239,3 +250,344 @@ def smooth_path(
     half_tan = np.tan(np.minimum(np.abs(theta), np.pi - 1e-6) / 2.0)
     return _from_pieces(_fillets(pts, u, length, theta, half_tan, float(min_radius_km),
                                  int(hold_loops), float(hold_radius_km), bool(hold_clockwise)))
+
+
+# -- planning cost on the continuous geometry -------------------------------------------------
+
+#: Tolerance of "does not raise the cost": the same geometry summed in another order.
+COST_RTOL = 1e-12
+
+
+@dataclass(frozen=True)
+class FlownCost:
+    """Eq. 3 of a polyline on its continuous geometry, and its keep-out term.
+
+    ``total = f * threat + (1 - f) * fuel`` (``fuel`` is the length, km); ``keep_out`` is
+    the planners' keep-out term on the same geometry. ``planning`` is what the shortcuts
+    compare: ``total + keep_out``.
+    """
+
+    total: float
+    threat: float
+    fuel: float
+    keep_out: float
+
+    @property
+    def planning(self) -> float:
+        return self.total + self.keep_out
+
+
+@njit(cache=True)
+def _point_segment_km(px, py, x0, y0, x1, y1):
+    """Distance from a point to the segment ``(x0, y0) -> (x1, y1)``."""
+    dx, dy = x1 - x0, y1 - y0
+    ll = dx * dx + dy * dy
+    t = 0.0 if ll == 0.0 else ((px - x0) * dx + (py - y0) * dy) / ll
+    t = min(max(t, 0.0), 1.0)
+    return np.hypot(px - (x0 + t * dx), py - (y0 + t * dy))
+
+
+@njit(cache=True)
+def _segment_cost(x0, y0, x1, y1, threats, step_km, margin_km, keep_out, weight, budget,
+                  may_enter, entered):
+    """Eq. 2 and the keep-out lengths of one straight segment, on its continuous geometry.
+
+    The segment is cut into ``ceil(L / step_km)`` equal sub-segments, each with Eq. 2's five
+    samples; a sub-segment is *inside* when its exact distance to a threat's centre is below
+    the radius and *near* when it is below the radius plus ``margin_km``. ``threats`` rows
+    are ``(x, y, radius, grade)``. Sets ``entered[k]`` for every threat the segment enters.
+    Returns ``(ok, threat, inside_km, near_km)``; ``ok`` is false, and the sums partial, as
+    soon as the segment enters a threat with ``may_enter[k]`` false or its planning cost
+    (``weight * threat + (1 - weight) * L + keep_out * (inside + share * near)``) exceeds
+    ``budget``. Only the sub-segments a threat can reach are sampled.
+    """
+    dx, dy = x1 - x0, y1 - y0
+    length = np.hypot(dx, dy)
+    if length == 0.0:
+        return True, 0.0, 0.0, 0.0
+    n = max(int(math.ceil(length / step_km * (1.0 - 1e-12))), 1)
+    sub = length / n
+    threat = 0.0
+    inside = 0.0
+    near = 0.0
+    fuel = (1.0 - weight) * length
+    if fuel > budget:
+        return False, threat, inside, near
+    rate = np.zeros(0, dtype=np.int8)  # per sub-segment: 0 clear, 1 near, 2 inside
+    for k in range(threats.shape[0]):
+        cx, cy, radius, grade = threats[k, 0], threats[k, 1], threats[k, 2], threats[k, 3]
+        reach = radius + margin_km
+        d = _point_segment_km(cx, cy, x0, y0, x1, y1)
+        if d >= reach:
+            continue
+        if rate.size == 0:
+            rate = np.zeros(n, dtype=np.int8)
+        if d < radius:
+            entered[k] = True
+            if not may_enter[k]:
+                return False, threat, inside, near
+        # the sub-segments within reach: where the line is within reach of the centre
+        a = dx * dx + dy * dy
+        b = 2.0 * ((x0 - cx) * dx + (y0 - cy) * dy)
+        c = (x0 - cx) ** 2 + (y0 - cy) ** 2 - reach * reach
+        root = math.sqrt(max(b * b - 4.0 * a * c, 0.0))
+        s0 = max(int(math.floor((-b - root) / (2.0 * a) * n)) - 1, 0)
+        s1 = min(int(math.floor((-b + root) / (2.0 * a) * n)) + 1, n - 1)
+        for s in range(s0, s1 + 1):
+            ax, ay = x0 + dx * (s / n), y0 + dy * (s / n)
+            bx, by = x0 + dx * ((s + 1) / n), y0 + dy * ((s + 1) / n)
+            ds = _point_segment_km(cx, cy, ax, ay, bx, by)
+            if ds >= reach:
+                continue
+            level = 2 if ds < radius else 1
+            if level > rate[s]:
+                if rate[s] == 1:
+                    near -= sub
+                if level == 2:
+                    inside += sub
+                else:
+                    near += sub
+                rate[s] = level
+            if ds < radius:
+                g = 0.0
+                for t in SAMPLE_T:
+                    px, py = x0 + dx * ((s + t) / n), y0 + dy * ((s + t) / n)
+                    q = np.hypot(px - cx, py - cy) / radius
+                    if q < 1.0:
+                        g += 1.0 / max(q, 1e-3) ** 4
+                threat += sub * grade * g
+        cost = weight * threat + fuel + keep_out * (inside + MARGIN_SHARE * near)
+        if cost > budget:
+            return False, threat, inside, near
+    return True, threat, inside, near
+
+
+@njit(cache=True)
+def _polyline_cost(pts, threats, step_km, margin_km, keep_out, weight):
+    """``(threat, fuel, inside_km, near_km)`` summed over the segments of ``pts``."""
+    may = np.ones(threats.shape[0], dtype=np.bool_)
+    seen = np.zeros(threats.shape[0], dtype=np.bool_)
+    threat = fuel = inside = near = 0.0
+    for e in range(pts.shape[0] - 1):
+        _, th, ins, nr = _segment_cost(pts[e, 0], pts[e, 1], pts[e + 1, 0], pts[e + 1, 1],
+                                       threats, step_km, margin_km, keep_out, weight, np.inf,
+                                       may, seen)
+        threat += th
+        fuel += np.hypot(pts[e + 1, 0] - pts[e, 0], pts[e + 1, 1] - pts[e, 1])
+        inside += ins
+        near += nr
+    return threat, fuel, inside, near
+
+
+def _threat_rows(threats, points=None, reach_km: float = 0.0) -> np.ndarray:
+    """Threats as ``(x, y, radius, grade)`` rows, in order; with ``points``, only those that
+    come within ``reach_km`` of their bounding box."""
+    rows = np.array([[t.x_km, t.y_km, t.radius_km, t.grade] for t in threats],
+                    dtype=float).reshape(-1, 4)
+    if points is not None and len(rows):
+        centre = rows[:, :2]
+        gap = np.maximum(0.0, np.maximum(points.min(axis=0) - centre,
+                                         centre - points.max(axis=0)))
+        rows = rows[np.hypot(gap[:, 0], gap[:, 1]) < rows[:, 2] + reach_km]
+    return np.ascontiguousarray(rows)
+
+
+def flown_cost(path, mesh) -> FlownCost:
+    """Eq. 3 and the keep-out term of a polyline or a :class:`Trajectory`, on its geometry.
+
+    Each straight segment is cut into sub-segments no longer than the mesh spacing, each
+    sampled at Eq. 2's five points, so a long segment's threat cost is integrated as
+    finely as the mesh's edges; the keep-out term uses the exact distance from each
+    sub-segment to each threat (inside: ``keep_out_per_km`` per km; within
+    ``keep_out_margin_km`` of one: ``MARGIN_SHARE`` of that). A trajectory's threat and
+    keep-out terms are measured on chords no longer than an eighth of its smallest radius,
+    its fuel is its length.
+    """
+    if isinstance(path, Trajectory):
+        arcs = path.radii_km
+        step = mesh.spacing_km if not arcs.size else min(mesh.spacing_km, arcs.min() / 8.0)
+        pts = path.sample(step)
+    else:
+        pts = np.asarray(path, dtype=float).reshape(-1, 2)
+    pts = np.ascontiguousarray(pts)
+    f = mesh.threat_weight
+    threat, fuel, inside, near = _polyline_cost(
+        pts, _threat_rows(mesh.threats), mesh.spacing_km, mesh.keep_out_margin_km,
+        mesh.keep_out_per_km, f)
+    if isinstance(path, Trajectory):
+        fuel = path.length_km
+    return FlownCost(f * threat + (1.0 - f) * fuel, threat, fuel,
+                     mesh.keep_out_per_km * (inside + MARGIN_SHARE * near))
+
+
+# -- shortcuts --------------------------------------------------------------------------------
+
+
+@njit(cache=True)
+def _arc_gap_km(qx, qy, ax, ay, cx, cy, radius, sweep):
+    """Distance from a point to the arc of centre ``(cx, cy)`` from ``(ax, ay)`` by ``sweep``."""
+    a0 = math.atan2(ay - cy, ax - cx)
+    rel = (math.atan2(qy - cy, qx - cx) - a0) * (1.0 if sweep > 0 else -1.0)
+    rel = rel % (2.0 * math.pi)
+    dq = np.hypot(qx - cx, qy - cy)
+    if rel <= abs(sweep):
+        return abs(dq - radius)
+    end = a0 + sweep
+    bx, by = cx + radius * math.cos(end), cy + radius * math.sin(end)
+    return min(np.hypot(qx - ax, qy - ay), np.hypot(qx - bx, qy - by))
+
+
+@njit(cache=True)
+def _cuts_threat(qx, qy, r_threat, ax, ay, vx, vy, bx, by, cx, cy, radius, sweep):
+    """Whether the fillet ``a -> b`` of the corner ``a -> v -> b`` reaches a threat the corner
+    itself keeps out of: the arc enters it, or the threat lies in the sliver between the
+    corner and the arc (so that a smaller radius could not miss it either)."""
+    if (_point_segment_km(qx, qy, ax, ay, vx, vy) < r_threat
+            or _point_segment_km(qx, qy, vx, vy, bx, by) < r_threat):
+        return False
+    if _arc_gap_km(qx, qy, ax, ay, cx, cy, radius, sweep) < r_threat:
+        return True
+    # the centre inside the triangle a, v, b and outside the arc's circle
+    d1 = (vx - ax) * (qy - ay) - (vy - ay) * (qx - ax)
+    d2 = (bx - vx) * (qy - vy) - (by - vy) * (qx - vx)
+    d3 = (ax - bx) * (qy - by) - (ay - by) * (qx - bx)
+    in_tri = (d1 >= 0 and d2 >= 0 and d3 >= 0) or (d1 <= 0 and d2 <= 0 and d3 <= 0)
+    return in_tri and np.hypot(qx - cx, qy - cy) > radius
+
+
+@njit(cache=True)
+def _corner(px, py, vx, vy, bx, by, before_km, radius, threats):
+    """Whether the corner ``p -> v -> b`` takes an arc of ``radius`` that fits its legs (the
+    leg into it already gives ``before_km`` to the corner at ``p``) and cuts no threat its
+    corner keeps out of; and the tangent length the arc takes from each leg."""
+    lin = np.hypot(vx - px, vy - py)
+    lout = np.hypot(bx - vx, by - vy)
+    uix, uiy = (vx - px) / lin, (vy - py) / lin
+    uox, uoy = (bx - vx) / lout, (by - vy) / lout
+    cross = uix * uoy - uiy * uox
+    dot = uix * uox + uiy * uoy
+    if abs(cross) <= 1e-9 and dot > 0:
+        return True, 0.0
+    theta = math.atan2(cross, dot)
+    tangent = radius * math.tan(min(abs(theta), math.pi - 1e-6) / 2.0)
+    if before_km + tangent > lin or tangent > lout:
+        return False, tangent
+    ax, ay = vx - uix * tangent, vy - uiy * tangent
+    ex, ey = vx + uox * tangent, vy + uoy * tangent
+    side = 1.0 if theta > 0 else -1.0
+    cx, cy = ax - side * radius * uiy, ay + side * radius * uix
+    for k in range(threats.shape[0]):
+        # the arc and its sliver lie within ``tangent`` of the corner
+        if np.hypot(threats[k, 0] - vx, threats[k, 1] - vy) >= threats[k, 2] + tangent:
+            continue
+        if _cuts_threat(threats[k, 0], threats[k, 1], threats[k, 2], ax, ay, vx, vy, ex, ey,
+                        cx, cy, radius, theta):
+            return False, tangent
+    return True, tangent
+
+
+@njit(cache=True)
+def _shortcut(pts, threats, step_km, margin_km, keep_out, weight, radius, first_hop):
+    """The vertices :func:`shortcut` keeps (indices into ``pts``, first and last included)."""
+    n = pts.shape[0]
+    n_t = threats.shape[0]
+    # the mesh path's planning cost up to each vertex, and the threats it has entered
+    run = np.zeros(n)
+    entered = np.zeros((n, n_t), dtype=np.int32)
+    may = np.ones(n_t, dtype=np.bool_)
+    seen = np.zeros(n_t, dtype=np.bool_)
+    for e in range(n - 1):
+        seen[:] = False
+        _, th, ins, nr = _segment_cost(pts[e, 0], pts[e, 1], pts[e + 1, 0], pts[e + 1, 1],
+                                       threats, step_km, margin_km, keep_out, weight, np.inf,
+                                       may, seen)
+        length = np.hypot(pts[e + 1, 0] - pts[e, 0], pts[e + 1, 1] - pts[e, 1])
+        run[e + 1] = run[e] + weight * th + (1.0 - weight) * length \
+            + keep_out * (ins + MARGIN_SHARE * nr)
+        for k in range(n_t):
+            entered[e + 1, k] = entered[e, k] + (1 if seen[k] else 0)
+    kept = np.empty(n, dtype=np.int64)
+    kept[0] = 0
+    m = 1
+    i, p, before = 0, -1, 0.0
+    if first_hop > 0:
+        kept[1] = first_hop
+        m = 2
+        i, p = first_hop, 0
+    while i < n - 1:
+        choice, fallback, tangent, fallback_tangent = -1, -1, 0.0, 0.0
+        for j in range(n - 1, i, -1):
+            if p >= 0:
+                fits, t = _corner(pts[p, 0], pts[p, 1], pts[i, 0], pts[i, 1], pts[j, 0],
+                                  pts[j, 1], before, radius, threats)
+            else:
+                fits, t = True, 0.0
+            if not fits and fallback >= 0:
+                continue
+            if j > i + 1:
+                if pts[j, 0] == pts[i, 0] and pts[j, 1] == pts[i, 1]:
+                    continue
+                for k in range(n_t):
+                    may[k] = entered[j, k] > entered[i, k]
+                seen[:] = False
+                budget = run[j] - run[i]
+                ok, _, _, _ = _segment_cost(pts[i, 0], pts[i, 1], pts[j, 0], pts[j, 1],
+                                            threats, step_km, margin_km, keep_out, weight,
+                                            budget + COST_RTOL * abs(budget), may, seen)
+                if not ok:
+                    continue
+            if fits:
+                choice, tangent = j, t
+                break
+            fallback, fallback_tangent = j, t
+        if choice < 0:
+            choice, tangent = fallback, fallback_tangent
+        kept[m] = choice
+        m += 1
+        p, i, before = i, choice, tangent
+    return kept[:m]
+
+
+def shortcut(points, mesh, radius_km: float, keep_first_leg: bool = False) -> np.ndarray:
+    """The waypoints an any-angle trajectory keeps of a mesh path (indices, increasing).
+
+    Greedy and deterministic: from each kept waypoint, the farthest later waypoint
+    reachable by one straight segment (1) whose planning cost (:func:`flown_cost`, Eq. 3
+    plus the keep-out term) does not exceed the path's own between the two, (2) that
+    enters no threat the path avoids between them (exact segment-to-disc distance), and
+    (3) whose corner at the kept waypoint takes an arc of ``radius_km`` that fits its legs
+    and cuts no threat the corner keeps out of. When no segment meets (3), the farthest
+    that meets (1) and (2) is taken (its corner will need a tighter turn). With
+    ``keep_first_leg`` (a UAV that already has a heading) the first leg is kept as it is.
+    Every segment the path already has meets (1) and (2), so the result never costs more
+    than the path, and never enters a threat the path keeps out of.
+    """
+    given = np.asarray(points, dtype=float).reshape(-1, 2)
+    # repeated points are one waypoint: the first of each run stands for it
+    index = np.flatnonzero(np.concatenate([[True], np.any(given[1:] != given[:-1], axis=1)]))
+    if len(index) < 3:
+        return _with_end(index, len(given))
+    pts = np.ascontiguousarray(given[index])
+    first_hop = 0
+    if keep_first_leg:
+        # the farthest waypoint still on the first leg's ray
+        first_hop = 1
+        u = pts[1] - pts[0]
+        while first_hop + 1 < len(pts):
+            w = pts[first_hop + 1] - pts[0]
+            if abs(u[0] * w[1] - u[1] * w[0]) > 1e-9 * np.hypot(*u) * np.hypot(*w) \
+                    or np.dot(u, w) <= 0:
+                break
+            first_hop += 1
+    threats = _threat_rows(mesh.threats, pts, mesh.keep_out_margin_km)
+    kept = _shortcut(pts, threats, float(mesh.spacing_km), float(mesh.keep_out_margin_km),
+                     float(mesh.keep_out_per_km), float(mesh.threat_weight), float(radius_km),
+                     int(first_hop))
+    return _with_end(index[kept], len(given))
+
+
+def _with_end(kept: np.ndarray, n: int) -> np.ndarray:
+    """``kept`` ending at the last of ``n`` waypoints (a repeat of the one it names)."""
+    if len(kept) and kept[-1] != n - 1:
+        kept = np.append(kept, n - 1)
+    return kept.astype(np.int64)
