@@ -1,0 +1,395 @@
+"""What a UAV can fly: bank angle, load factor and least turn radius at a speed, and the
+timing of a trajectory whose turns depend on the speed it is flown at.
+
+A fixed-wing UAV in a coordinated level turn at speed ``v`` and bank ``phi`` flies a
+circle of radius ``r = v^2 / (g tan(phi))`` with load factor ``n = 1 / cos(phi)``. With a
+bank limit, the least radius grows with the square of the speed: the speed the decider
+assigns (flown length / flight time) sets the radius of the corners, which sets the flown
+length. :class:`FlownPath` solves that circle exactly.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import brentq, minimize_scalar
+
+from .smoothing import (
+    Trajectory,
+    _arc_gap_km,
+    _cuts_threat,
+    _point_segment_km,
+    shortcut,
+    smooth_path,
+)
+
+__all__ = [
+    "G_MPS2",
+    "TurnLimit",
+    "bank_deg",
+    "load_factor",
+    "Envelope",
+    "envelope",
+    "Timing",
+    "FlownPath",
+    "Unflyable",
+    "Verdict",
+    "verdict",
+]
+
+#: Standard gravity (m/s^2).
+G_MPS2 = 9.80665
+
+#: Relative slack of the radius checks: a fixed point solved to rounding.
+RADIUS_RTOL = 1e-9
+
+_ARC = 1
+_FULL_TURN = 2.0 * math.pi - 1e-9  # an arc of at least this sweep is a holding loop
+
+
+def bank_deg(speed_mps: float, radius_km: float) -> float:
+    """The bank (degrees) of a coordinated level turn of ``radius_km`` at ``speed_mps``."""
+    return math.degrees(math.atan(speed_mps * speed_mps / (G_MPS2 * radius_km * 1000.0)))
+
+
+def load_factor(bank: float) -> float:
+    """The load factor ``1 / cos(bank)`` of a level turn at ``bank`` degrees."""
+    return 1.0 / math.cos(math.radians(bank))
+
+
+@dataclass(frozen=True)
+class TurnLimit:
+    """The least turn radius of a UAV as a function of its speed.
+
+    Without ``max_bank_deg`` every turn has radius ``min_radius_km`` whatever the speed;
+    with it, ``r(v) = max(v^2 / (g tan(max_bank_deg)), min_radius_km)``.
+    """
+
+    speed_mps: tuple[float, float]
+    max_bank_deg: float | None = None
+    min_radius_km: float = 0.5
+
+    @classmethod
+    def of(cls, uav) -> TurnLimit:
+        """A scenario UAV's limit; with a bank limit, ``min_turn_radius_km`` is a floor only
+        when the scenario gives it."""
+        if uav.max_bank_deg is None:
+            return cls(tuple(uav.speed_mps), None, uav.min_turn_radius_km)
+        floor = uav.min_turn_radius_km if "min_turn_radius_km" in uav.model_fields_set else 0.0
+        return cls(tuple(uav.speed_mps), uav.max_bank_deg, floor)
+
+    @property
+    def speed_dependent(self) -> bool:
+        return self.max_bank_deg is not None
+
+    def radius_km(self, speed_mps: float) -> float:
+        """``r(v)``, the least radius at ``speed_mps``."""
+        if self.max_bank_deg is None:
+            return self.min_radius_km
+        r = speed_mps * speed_mps / (G_MPS2 * math.tan(math.radians(self.max_bank_deg)))
+        return max(r / 1000.0, self.min_radius_km)
+
+    @property
+    def planning_radius_km(self) -> float:
+        """The radius at the top speed: corners that take it take every radius the UAV may
+        need (what the shortcuts and the planners' keep-out margin use)."""
+        return self.radius_km(self.speed_mps[1])
+
+
+# -- what a trajectory asks of the aircraft ------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Envelope:
+    """What a trajectory flown at a speed asks of the aircraft: the largest bank (degrees),
+    the largest load factor and the smallest radius flown (``None`` when straight)."""
+
+    max_bank_deg_flown: float
+    max_load_factor: float
+    min_radius_km: float | None
+
+    def to_dict(self) -> dict:
+        return {"max_bank_deg_flown": self.max_bank_deg_flown,
+                "max_load_factor": self.max_load_factor,
+                "min_turn_radius_km": self.min_radius_km}
+
+
+def _piece_speeds(traj: Trajectory, speed_mps) -> np.ndarray:
+    v = np.asarray(speed_mps, dtype=float)
+    if v.ndim == 0:
+        return np.full(len(traj.pieces), float(v))
+    if v.shape != (len(traj.pieces),):
+        raise ValueError(f"a speed per piece: {len(traj.pieces)} speeds, got {v.shape}")
+    return v
+
+
+def envelope(traj: Trajectory, speed_mps) -> Envelope:
+    """The bank, load factor and radius a trajectory needs at ``speed_mps``.
+
+    ``speed_mps`` is one speed, or one per piece of ``traj`` (a speed profile: each arc is
+    judged at the speed it is flown at, e.g. legs flown at different speeds joined with
+    :meth:`Trajectory.then`). Bank ``atan(v^2 / (g r))``; load factor ``1 / cos(bank)``.
+    """
+    v = _piece_speeds(traj, speed_mps)
+    arc = traj.pieces[:, 0] == _ARC
+    if not arc.any():
+        return Envelope(0.0, 1.0, None)
+    r = traj.pieces[arc, 5]
+    bank = max(bank_deg(s, rr) for s, rr in zip(v[arc], r, strict=True))
+    return Envelope(bank, load_factor(bank), float(r.min()))
+
+
+# -- timing under a speed-dependent radius -------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Timing:
+    """How a UAV flies its path in a given time: its speed, the radius of its corners and
+    its holding loops (``hold_loops`` circles of ``hold_radius_km`` first)."""
+
+    speed_mps: float
+    radius_km: float
+    hold_loops: int = 0
+    hold_radius_km: float = 0.0
+
+
+@dataclass(frozen=True, eq=False)
+class FlownPath:
+    """The polyline a UAV flies for one candidate, and the timing it allows.
+
+    ``kept`` are the indices of the waypoints the flown polyline keeps (all of them
+    without shortcuts); ``corners_km`` those waypoints. Corners are filleted with arcs of
+    ``r(v)`` at the speed ``v`` they are flown at, so the flown length ``L(v)`` depends on
+    the speed. ``L`` does not increase with the radius (a larger fillet cuts more of its
+    corner) and ``r(v)`` does not decrease with the speed, so:
+
+    - ``v -> L(v) / v`` is strictly decreasing: the times the path can be flown in
+      without holding loops are one interval, ``[L(vmax) / vmax, L(vmin) / vmin]``;
+    - ``v -> v T - L(v)`` is strictly increasing: for a time ``T`` in that interval
+      exactly one speed flies the path in ``T``, found by Brent's method on
+      ``[vmin, vmax]``; the path is then built at a radius ``r(v')`` for a ``v'`` at or
+      just above the root, and the speed taken as ``L(v') / T``, so that speed x time is
+      the flown length to rounding and no corner is tighter than the speed allows.
+
+    Without a bank limit the radius does not depend on the speed and every answer is the
+    fixed-radius one, with the same arithmetic.
+    """
+
+    waypoints_km: np.ndarray
+    kept: np.ndarray
+    limit: TurnLimit
+
+    @classmethod
+    def plan(cls, waypoints_km, mesh, limit: TurnLimit, shortcuts: bool = True,
+             keep_first_leg: bool = False) -> FlownPath:
+        """The flown polyline of a mesh path: with ``shortcuts``, :func:`shortcut` of it at
+        the radius of the top speed (see :attr:`TurnLimit.planning_radius_km`)."""
+        pts = np.asarray(waypoints_km, dtype=float).reshape(-1, 2)
+        if shortcuts:
+            kept = shortcut(pts, mesh, limit.planning_radius_km, keep_first_leg)
+        else:
+            kept = np.arange(len(pts), dtype=np.int64)
+        return cls(pts, kept, limit)
+
+    @property
+    def corners_km(self) -> np.ndarray:
+        return self.waypoints_km[self.kept]
+
+    def trajectory(self, timing: Timing, hold_clockwise: bool = False) -> Trajectory:
+        """The trajectory flown with ``timing``: holding loops, then the corners filleted at
+        ``timing.radius_km``."""
+        return smooth_path(self.corners_km, timing.radius_km, timing.hold_loops,
+                           timing.hold_radius_km, hold_clockwise)
+
+    def length_km(self, speed_mps: float) -> float:
+        """The flown length without holding loops at ``speed_mps``."""
+        return self._length_at(self.limit.radius_km(speed_mps))
+
+    def _length_at(self, radius_km: float) -> float:
+        return smooth_path(self.corners_km, radius_km).length_km
+
+    def window_s(self) -> tuple[float, float]:
+        """The flight times reachable without holding loops (Eq. 4 at ``L(v)``)."""
+        vmin, vmax = self.limit.speed_mps
+        return (self.length_km(vmax) * 1000.0 / vmax, self.length_km(vmin) * 1000.0 / vmin)
+
+    def speed_for(self, flight_s: float) -> Timing:
+        """The speed (and corner radius) that flies the path in ``flight_s``, clamped to the
+        speed range when ``flight_s`` is outside :meth:`window_s`."""
+        vmin, vmax = self.limit.speed_mps
+        if not self.limit.speed_dependent:
+            v = self.length_km(vmin) * 1000.0 / flight_s
+            return Timing(min(max(v, vmin), vmax), self.limit.min_radius_km)
+
+        def excess(v):  # v T - L(v), metres: increasing
+            return v * flight_s - self.length_km(v) * 1000.0
+
+        if excess(vmin) >= 0.0:  # at or after the window: the slowest speed
+            return Timing(float(vmin), self.limit.radius_km(vmin))
+        if excess(vmax) <= 0.0:  # at or before it: the fastest
+            return Timing(float(vmax), self.limit.radius_km(vmax))
+        up = _just_above(brentq(excess, vmin, vmax, xtol=1e-10, rtol=1e-14), excess, vmax)
+        r = self.limit.radius_km(up)
+        return Timing(float(self._length_at(r) * 1000.0 / flight_s), r)
+
+    def _hold_time(self, speed_mps: float) -> float:
+        """The flight time of the path and one holding loop of ``r(v)`` at ``speed_mps``."""
+        r = self.limit.radius_km(speed_mps)
+        return (self._length_at(r) + 2.0 * math.pi * r) * 1000.0 / speed_mps
+
+    def _fastest_hold(self) -> float:
+        """The speed of :meth:`hold_from_s`: the one minimising :meth:`_hold_time`."""
+        vmin, vmax = self.limit.speed_mps
+        if not self.limit.speed_dependent or vmin == vmax:
+            return vmax
+        best = minimize_scalar(self._hold_time, bounds=(vmin, vmax), method="bounded",
+                               options={"xatol": 1e-9}).x
+        return min((vmin, float(best), vmax), key=self._hold_time)
+
+    def hold_from_s(self) -> float:
+        """The earliest flight time with one holding loop (radius ``r(v)`` at its speed); every
+        later time can be flown with whole loops."""
+        if not self.limit.speed_dependent:
+            r = self.limit.min_radius_km
+            return (self.length_km(self.limit.speed_mps[1]) + 2.0 * math.pi * r) * 1000.0 \
+                / self.limit.speed_mps[1]
+        return self._hold_time(self._fastest_hold())
+
+    def hold_for(self, flight_s: float) -> Timing:
+        """Speed, corner radius and holding loops that fill ``flight_s`` exactly (at least
+        :meth:`hold_from_s`): the slowest speed that leaves room for one loop of ``r(v)``,
+        then as many whole loops as fit, widened to use up the time exactly."""
+        vmin, vmax = self.limit.speed_mps
+        if not self.limit.speed_dependent:
+            r = self.limit.min_radius_km
+            length = self.length_km(vmin)
+            loop = 2.0 * math.pi * r
+            v = min(max(vmin, (length + loop) * 1000.0 / flight_s), vmax)
+            extra = v * flight_s / 1000.0 - length
+            loops = max(1, int(math.floor(extra / loop + 1e-12)))
+            return Timing(v, r, loops, extra / (2.0 * math.pi * loops))
+
+        def room(v):  # metres left beyond the path and one loop of r(v)
+            return v * flight_s - self._hold_time(v) * v
+
+        fastest = self._fastest_hold()
+        if room(vmin) >= 0.0:
+            v = vmin
+        elif room(fastest) < 0.0:
+            raise ValueError(f"{flight_s} s is earlier than the first holding time "
+                             f"{self.hold_from_s()} s")
+        else:
+            v = _just_above(brentq(room, vmin, fastest, xtol=1e-10, rtol=1e-14), room, fastest)
+        r = self.limit.radius_km(v)
+        extra = v * flight_s / 1000.0 - self._length_at(r)
+        loops = max(1, int(math.floor(extra / (2.0 * math.pi * r) + 1e-12)))
+        return Timing(float(v), r, loops, float(extra / (2.0 * math.pi * loops)))
+
+
+def _just_above(root: float, f, top: float) -> float:
+    """The first of ``root`` nudged up by its tolerance where the increasing ``f`` is at
+    least 0 (``top`` at most)."""
+    step = 1e-10 + 1e-14 * abs(root)
+    v = root
+    while v < top and f(v) < 0.0:
+        step *= 2.0
+        v = min(root + step, top)
+    return v
+
+
+# -- the flyable verdict ------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Unflyable:
+    """A turn the UAV cannot fly: where (the corner, or the start of a holding loop), why
+    (``"radius"``: tighter than ``r(v)``; ``"threat"``: the arc crosses a threat its corner
+    keeps out of), the radius and speed it is flown at, and the bank it needs (for a
+    threat: the bank of the widest arc of that corner that stays out of it)."""
+
+    corner_km: tuple[float, float]
+    reason: str
+    radius_km: float
+    speed_mps: float
+    needed_bank_deg: float
+    threat: int | None = None
+
+
+@dataclass(frozen=True)
+class Verdict:
+    """Whether a trajectory is flyable at its speed, and where it is not."""
+
+    flyable: bool
+    problems: tuple[Unflyable, ...] = ()
+
+
+def _arc_geometry(piece):
+    """``(a, v, b, centre, radius, sweep)`` of a corner arc: its ends, its corner (where its
+    tangents meet) and its circle."""
+    _, x0, y0, cx, cy, r, sweep = piece
+    a0 = math.atan2(y0 - cy, x0 - cx)
+    a = np.array([x0, y0])
+    b = np.array([cx + r * math.cos(a0 + sweep), cy + r * math.sin(a0 + sweep)])
+    side = 1.0 if sweep > 0 else -1.0
+    u = side * np.array([-(y0 - cy), x0 - cx]) / r  # flying direction at a
+    v = a + u * r * math.tan(abs(sweep) / 2.0)
+    return a, v, b, np.array([cx, cy]), r, sweep
+
+
+def _clear_radius_km(a, v, b, radius, sweep, threat) -> float:
+    """The widest arc of the corner ``a -> v -> b`` that stays out of ``threat`` (by
+    bisection: the sliver an arc cuts off its corner grows with the radius)."""
+    u_in = (v - a) / np.hypot(*(v - a))
+    u_out = (b - v) / np.hypot(*(b - v))
+    half = math.tan(abs(sweep) / 2.0)
+    side = 1.0 if sweep > 0 else -1.0
+
+    def cuts(r):
+        t = r * half
+        p, q = v - u_in * t, v + u_out * t
+        c = p + side * r * np.array([-u_in[1], u_in[0]])
+        return _cuts_threat(threat.x_km, threat.y_km, threat.radius_km, p[0], p[1], v[0], v[1],
+                            q[0], q[1], c[0], c[1], r, sweep)
+
+    lo, hi = 0.0, radius
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (lo, mid) if cuts(mid) else (mid, hi)
+    return lo
+
+
+def verdict(traj: Trajectory, speed_mps, limit: TurnLimit, threats=()) -> Verdict:
+    """Whether ``traj`` flown at ``speed_mps`` (one speed or one per piece) is flyable.
+
+    Flyable: every arc, holding loops included, has radius at least ``r(v)`` at its speed
+    (to ``RADIUS_RTOL``), and no corner arc crosses one of ``threats`` (``ThreatDisc``)
+    that the corner it rounds (the two tangent stretches) keeps out of.
+    """
+    v = _piece_speeds(traj, speed_mps)
+    problems = []
+    for k in np.flatnonzero(traj.pieces[:, 0] == _ARC):
+        piece = traj.pieces[k]
+        r, sweep, speed = float(piece[5]), float(piece[6]), float(v[k])
+        loop = abs(sweep) >= _FULL_TURN
+        if loop:
+            where = (float(piece[1]), float(piece[2]))
+        else:
+            a, corner, b, c, _, _ = _arc_geometry(piece)
+            where = (float(corner[0]), float(corner[1]))
+        if r < limit.radius_km(speed) * (1.0 - RADIUS_RTOL):
+            problems.append(Unflyable(where, "radius", r, speed, bank_deg(speed, r)))
+        if loop:
+            continue
+        for i, t in enumerate(threats):
+            if _arc_gap_km(t.x_km, t.y_km, a[0], a[1], c[0], c[1], r, sweep) >= t.radius_km:
+                continue
+            if (_point_segment_km(t.x_km, t.y_km, a[0], a[1], corner[0], corner[1])
+                    < t.radius_km or _point_segment_km(t.x_km, t.y_km, corner[0], corner[1],
+                                                       b[0], b[1]) < t.radius_km):
+                continue
+            clear = _clear_radius_km(a, corner, b, r, sweep, t)
+            problems.append(Unflyable(where, "threat", r, speed,
+                                      bank_deg(speed, clear) if clear > 0 else 90.0, i))
+    return Verdict(not problems, tuple(problems))
