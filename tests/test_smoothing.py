@@ -353,3 +353,15 @@ def test_cost_of_a_trajectory_is_measured_on_its_arcs():
     dense = flown_cost(traj.sample(0.01), mesh)
     assert cost.threat == pytest.approx(dense.threat, rel=0.05)
     assert cost.total == pytest.approx(0.75 * cost.threat + 0.25 * cost.fuel)
+
+
+def test_shortcut_of_a_path_through_the_same_point_twice():
+    """Repeated points, next to each other or not, give no segment of zero length."""
+    pts = np.array([(0, 0), (1, 0), (1, 0), (2, 1), (2, 2), (1, 2), (1, 1), (1, 0), (0, 1)],
+                   float)
+    mesh = Mesh(5, 5, 1.0, [], 0.75, 1000.0, 0.04)
+    for keep_first in (False, True):  # with the first leg kept, (1, 0) is a kept waypoint
+        kept = shortcut(pts, mesh, 0.2, keep_first)
+        assert np.all(np.hypot(*np.diff(pts[kept], axis=0).T) > 0)
+        assert kept[0] == 0 and kept[-1] == len(pts) - 1
+    assert kept.tolist()[:2] == [0, 1]

@@ -308,11 +308,10 @@ def _segment_cost(x0, y0, x1, y1, threats, step_km, margin_km, keep_out, weight,
     n = max(int(math.ceil(length / step_km * (1.0 - 1e-12))), 1)
     sub = length / n
     threat = 0.0
-    inside = 0.0
-    near = 0.0
+    n_inside = n_near = 0  # sub-segments
     fuel = (1.0 - weight) * length
     if fuel > budget:
-        return False, threat, inside, near
+        return False, threat, 0.0, 0.0
     rate = np.zeros(0, dtype=np.int8)  # per sub-segment: 0 clear, 1 near, 2 inside
     for k in range(threats.shape[0]):
         cx, cy, radius, grade = threats[k, 0], threats[k, 1], threats[k, 2], threats[k, 3]
@@ -325,7 +324,7 @@ def _segment_cost(x0, y0, x1, y1, threats, step_km, margin_km, keep_out, weight,
         if d < radius:
             entered[k] = True
             if not may_enter[k]:
-                return False, threat, inside, near
+                return False, threat, n_inside * sub, n_near * sub
         # the sub-segments within reach: where the line is within reach of the centre
         a = dx * dx + dy * dy
         b = 2.0 * ((x0 - cx) * dx + (y0 - cy) * dy)
@@ -341,12 +340,8 @@ def _segment_cost(x0, y0, x1, y1, threats, step_km, margin_km, keep_out, weight,
                 continue
             level = 2 if ds < radius else 1
             if level > rate[s]:
-                if rate[s] == 1:
-                    near -= sub
-                if level == 2:
-                    inside += sub
-                else:
-                    near += sub
+                n_near += (level == 1) - (rate[s] == 1)
+                n_inside += level == 2
                 rate[s] = level
             if ds < radius:
                 g = 0.0
@@ -356,10 +351,10 @@ def _segment_cost(x0, y0, x1, y1, threats, step_km, margin_km, keep_out, weight,
                     if q < 1.0:
                         g += 1.0 / max(q, 1e-3) ** 4
                 threat += sub * grade * g
-        cost = weight * threat + fuel + keep_out * (inside + MARGIN_SHARE * near)
+        cost = weight * threat + fuel + keep_out * sub * (n_inside + MARGIN_SHARE * n_near)
         if cost > budget:
-            return False, threat, inside, near
-    return True, threat, inside, near
+            return False, threat, n_inside * sub, n_near * sub
+    return True, threat, n_inside * sub, n_near * sub
 
 
 @njit(cache=True)
@@ -517,6 +512,8 @@ def _shortcut(pts, threats, step_km, margin_km, keep_out, weight, radius, first_
     while i < n - 1:
         choice, fallback, tangent, fallback_tangent = -1, -1, 0.0, 0.0
         for j in range(n - 1, i, -1):
+            if pts[j, 0] == pts[i, 0] and pts[j, 1] == pts[i, 1]:
+                continue  # back at the same point: no segment
             if p >= 0:
                 fits, t = _corner(pts[p, 0], pts[p, 1], pts[i, 0], pts[i, 1], pts[j, 0],
                                   pts[j, 1], before, radius, threats)
@@ -525,8 +522,6 @@ def _shortcut(pts, threats, step_km, margin_km, keep_out, weight, radius, first_
             if not fits and fallback >= 0:
                 continue
             if j > i + 1:
-                if pts[j, 0] == pts[i, 0] and pts[j, 1] == pts[i, 1]:
-                    continue
                 for k in range(n_t):
                     may[k] = entered[j, k] > entered[i, k]
                 seen[:] = False
