@@ -222,6 +222,7 @@ def main(argv=None) -> int:
     paper = builtin_scenario("paper_three_uav")
     small = builtin_scenario("small_fixed_wing")
     large = large_scenario(1, 50, 301)
+    plan_team(paper)  # compile or load every kernel first: plan times are then warm
     smoother = [smoother_row(name, sc, args.repeats) for name, sc in (
         ("paper", paper), ("large-50uav-301", large), ("small_fixed_wing", small),
         ("large-50uav-301 small", small_fixed_wing(large)))]
