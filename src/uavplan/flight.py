@@ -326,8 +326,8 @@ class Verdict:
 
 
 def _arc_geometry(piece):
-    """``(a, v, b, centre, radius, sweep)`` of a corner arc: its ends, its corner (where its
-    tangents meet) and its circle."""
+    """``(a, v, b, centre)`` of a corner arc: its ends, its corner (where its tangents meet)
+    and its centre."""
     _, x0, y0, cx, cy, r, sweep = piece
     a0 = math.atan2(y0 - cy, x0 - cx)
     a = np.array([x0, y0])
@@ -335,7 +335,7 @@ def _arc_geometry(piece):
     side = 1.0 if sweep > 0 else -1.0
     u = side * np.array([-(y0 - cy), x0 - cx]) / r  # flying direction at a
     v = a + u * r * math.tan(abs(sweep) / 2.0)
-    return a, v, b, np.array([cx, cy]), r, sweep
+    return a, v, b, np.array([cx, cy])
 
 
 def _clear_radius_km(a, v, b, radius, sweep, threat) -> float:
@@ -376,7 +376,7 @@ def verdict(traj: Trajectory, speed_mps, limit: TurnLimit, threats=()) -> Verdic
         if loop:
             where = (float(piece[1]), float(piece[2]))
         else:
-            a, corner, b, c, _, _ = _arc_geometry(piece)
+            a, corner, b, c = _arc_geometry(piece)
             where = (float(corner[0]), float(corner[1]))
         if r < limit.radius_km(speed) * (1.0 - RADIUS_RTOL):
             problems.append(Unflyable(where, "radius", r, speed, bank_deg(speed, r)))
