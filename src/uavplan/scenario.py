@@ -25,6 +25,7 @@ from pydantic import (
     ValidationError,
     ValidationInfo,
     field_validator,
+    model_serializer,
     model_validator,
 )
 
@@ -207,7 +208,13 @@ class ThreatUpdate(InputModel):
 
 class Uav(_Points):
     """One UAV: start, target (in km or lat/lon), speed range and the smallest turn radius
-    it can fly."""
+    it can fly.
+
+    Without ``max_bank_deg`` every turn has radius ``min_turn_radius_km`` whatever the
+    speed. With it, the least turn radius at speed ``v`` is ``v^2 / (g tan(max_bank_deg))``
+    (a coordinated level turn, ``g = 9.80665 m/s^2``), and ``min_turn_radius_km``, when
+    written in the file, is a floor on that radius.
+    """
 
     model_config = ConfigDict(json_schema_extra=_either_form("start", "target"))
     _POINTS = ("start", "target")
@@ -219,6 +226,7 @@ class Uav(_Points):
     target_latlon: LatLon | None = _latlon_field("target_km")
     speed_mps: tuple[PositiveFloat, PositiveFloat]
     min_turn_radius_km: PositiveFloat = 0.5
+    max_bank_deg: float | None = Field(None, gt=0, le=85)
 
     @field_validator("speed_mps")
     @classmethod
@@ -232,6 +240,15 @@ class Uav(_Points):
         if self.start_km == self.target_km:
             raise ValueError(f"start_km equals target_km {list(self.start_km)}")
         return self
+
+    @model_serializer(mode="wrap")
+    def _as_written(self, handler):
+        # with a bank limit, min_turn_radius_km counts only when the file gives it: a dump
+        # read back must not turn the default into a floor
+        data = handler(self)
+        if self.max_bank_deg is not None and "min_turn_radius_km" not in self.model_fields_set:
+            data.pop("min_turn_radius_km", None)
+        return data
 
 
 Algorithm = Literal[PLANNER_NAMES]
@@ -252,6 +269,9 @@ class Planner(InputModel):
     ``conflict_cost`` is what one node shared by two UAVs counts in that total (2000: as
     much as a km inside a threat for each of the two, with the default keep-out term, or
     8000 km of extra path); the ``earliest`` rule avoids shared nodes at any price.
+    ``shortcut`` replaces runs of mesh steps in the flown trajectory by straight segments
+    wherever that does not raise the path's planning cost (the mesh path itself, its
+    waypoints and its cost stay as they are).
     """
 
     algorithm: Algorithm = "aco"
@@ -273,6 +293,7 @@ class Planner(InputModel):
     eta: Literal["cheapest", "earliest"] = "cheapest"
     conflict_cost: float = Field(2000.0, gt=0)
     time_limit_s: PositiveFloat | None = None
+    shortcut: bool = True
 
     @field_validator("max_turn_deg")
     @classmethod
@@ -632,6 +653,7 @@ BUILTIN_SCENARIOS = (
     "paper_two_uav_one_target",
     "paper_two_uav_common_target",
     "threat_update",
+    "small_fixed_wing",
 )
 
 
