@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from .mesh import MARGIN_SHARE
+from .costing import MARGIN_SHARE
 from .threats import SAMPLE_T
 
 __all__ = ["Trajectory", "smooth_path", "merge_collinear", "FlownCost", "flown_cost",
