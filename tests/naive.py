@@ -847,3 +847,76 @@ def turn_envelope(traj, speed_of_s, step_km: float):
             best_r = min(best_r, r)
             best_bank = max(best_bank, math.degrees(math.atan(v * v / (9.80665 * r * 1000))))
     return best_bank, (best_r if math.isfinite(best_r) else None)
+
+
+# -- space-time deconfliction: occupancy, schedules in time, timed search ---------------------
+
+
+def blocked_times(samples, px, py, radius, skip):
+    """Times of the samples ``(t, x, y, owner)`` within ``radius`` of ``(px, py)`` whose
+    owner is not skipped, sorted."""
+    return sorted(t for t, x, y, o in samples
+                  if math.hypot(x - px, y - py) < radius and not skip[int(o)])
+
+
+def schedule_feasible(s_km, xy, vmin, vmax, t_dep, t_arr, samples, radius, half, skip_at):
+    """Whether some schedule passes every knot at an unblocked time, with speeds between
+    knots in bounds, from ``t_dep`` to ``t_arr``: the reachable times knot by knot, as a
+    plain list of intervals."""
+    reach = [(t_dep, t_dep)]
+    n = len(s_km)
+    for k in range(1, n):
+        ds = (s_km[k] - s_km[k - 1]) * 1000.0
+        rest = (s_km[-1] - s_km[k]) * 1000.0
+        early = t_arr - rest / min(vmin[k:]) if k < n - 1 else t_arr
+        late = t_arr - rest / max(vmax[k:]) if k < n - 1 else t_arr
+        cand = []
+        for a, b in reach:
+            lo, hi = max(a + ds / vmax[k - 1], early), min(b + ds / vmin[k - 1], late)
+            if lo <= hi + 1e-9:
+                cand.append((lo, max(lo, hi)))
+        blocked = [(t - half, t + half) for t in blocked_times(samples, *xy[k], radius,
+                                                               skip_at[k])]
+        free = []
+        for a, b in cand:
+            parts = [(a, b)]
+            for x, y in blocked:
+                parts = [q for lo, hi in parts
+                         for q in ((lo, min(hi, x)), (max(lo, y), hi)) if q[0] < q[1]
+                         or (q[0] == q[1] and not x < q[0] < y)]
+            free += parts
+        if not free:
+            return False
+        reach = free
+    return any(a - 1e-9 <= t_arr <= b + 1e-9 for a, b in reach)
+
+
+def timed_path_cost(neighbor, cost, step_km, nx, spacing, start, head, target, turn, t0_s,
+                    s_per_km, samples, radius, half):
+    """The least cost of a path whose nodes are not blocked when passed (no exemptions):
+    Dijkstra over (node, heading) states, plain Python; ``inf`` when there is none."""
+    best = {(start, head): 0.0}
+    length = {(start, head): 0.0}
+    heap = [(0.0, start, head)]
+    while heap:
+        g, node, hd = heapq.heappop(heap)
+        if g > best[(node, hd)]:
+            continue
+        if node == target:
+            return g
+        for d in range(8):
+            u = int(neighbor[node, d])
+            if u < 0 or not turn_ok(hd, d, turn) or not cost[node, d] < math.inf:
+                continue
+            su = length[(node, hd)] + step_km[d]
+            t = t0_s + su * s_per_km
+            px, py = (u % nx) * spacing, (u // nx) * spacing
+            if any(abs(ts - t) < half and math.hypot(x - px, y - py) < radius
+                   for ts, x, y, _ in samples):
+                continue
+            gu = g + cost[node, d]
+            if gu < best.get((u, d), math.inf):
+                best[(u, d)] = gu
+                length[(u, d)] = su
+                heapq.heappush(heap, (gu, u, d))
+    return math.inf

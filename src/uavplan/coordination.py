@@ -424,6 +424,7 @@ def decide(
     seeds: list[list[int]] = (),
     conflict_cost: float = math.inf,
     conflicts: np.ndarray | None = None,
+    not_before_s: float | None = None,
 ) -> Decision:
     """Choose the team ETA ``T_a``, a candidate and a speed per UAV (Eqs. 4-8).
 
@@ -442,17 +443,21 @@ def decide(
     of avoiding shared nodes at any price. ``conflicts``, when given, replaces the shared
     nodes: ``conflicts[p, q]`` counts the conflicts of options ``p`` and ``q`` (numbered
     UAV by UAV, options in order) of two different UAVs (space-time separation).
+    ``not_before_s`` keeps the ETA from being earlier (a later ETA gives the UAVs time to
+    separate).
     """
     n = len(options)
     live = [i for i in range(n) if options[i]]
     if len(live) < n:
         return _without_infeasible(live, options, speeds_mps, hold_radius_km, offsets_s,
                                    starts, targets, allow_hold, fuel_weight, eta, seeds,
-                                   conflict_cost, conflicts)
+                                   conflict_cost, conflicts, not_before_s)
     direct, reach = _arrivals(options, speeds_mps, hold_radius_km, offsets_s, allow_hold)
     windows = [union(w) for w in direct]
     common = _intersect_all(windows)
     reachable = _intersect_all([union([w for ws in r for w in ws]) for r in reach])
+    if not_before_s is not None:
+        reachable = intersect(reachable, [(not_before_s, math.inf)])
     if not reachable:
         return _closest(options, speeds_mps, offsets_s, windows, common)
 
@@ -489,7 +494,7 @@ def decide(
 
 def _without_infeasible(live, options, speeds_mps, hold_radius_km, offsets_s, starts, targets,
                         allow_hold, fuel_weight, eta, seeds, conflict_cost,
-                        conflicts) -> Decision:
+                        conflicts, not_before_s) -> Decision:
     """Coordinate the UAVs that have candidates; the others get no choice."""
     n = len(options)
     if not live:
@@ -506,7 +511,7 @@ def _without_infeasible(live, options, speeds_mps, hold_radius_km, offsets_s, st
     sub = decide(pick(options), pick(speeds_mps), pick(hold_radius_km), pick(offsets_s),
                  pick(starts), pick(targets), allow_hold, fuel_weight, eta,
                  [pick(s) for s in seeds if all(s[i] is not None for i in live)],
-                 conflict_cost, conflicts)
+                 conflict_cost, conflicts, not_before_s)
 
     def spread(values, empty):
         out = [empty] * n

@@ -272,6 +272,12 @@ class Planner(InputModel):
     ``shortcut`` replaces runs of mesh steps in the flown trajectory by straight segments
     wherever that does not raise the path's planning cost (the mesh path itself, its
     waypoints and its cost stay as they are).
+
+    ``deconfliction`` is what keeps the UAVs apart: ``space-time`` (the default) keeps every
+    two UAVs at least ``separation_km`` apart at every instant, flying their trajectories
+    at their speeds, with speed changes along the way where ``speed_profiles`` allows them;
+    ``nodes`` keeps their mesh paths from sharing nodes (the paper's spatial reading);
+    ``none`` does not deconflict.
     """
 
     algorithm: Algorithm = "aco"
@@ -294,6 +300,9 @@ class Planner(InputModel):
     conflict_cost: float = Field(2000.0, gt=0)
     time_limit_s: PositiveFloat | None = None
     shortcut: bool = True
+    deconfliction: Literal["space-time", "nodes", "none"] = "space-time"
+    separation_km: PositiveFloat = 1.0
+    speed_profiles: bool = True
 
     @field_validator("max_turn_deg")
     @classmethod
@@ -388,6 +397,9 @@ class Scenario(InputModel):
                              else f"center_km: {[x, y]}")
                     problems.append(f"{name}[{k}].{given} with radius_km {t.radius_km:g} "
                                     f"does not reach {region}")
+        if self.planner.separation_km > max(w, h):
+            problems.append(f"planner.separation_km: {self.planner.separation_km:g} is larger "
+                            f"than {region}")
         gib = self.planner_memory_gib()
         if gib > MAX_PLANNER_GIB:
             problems.append(

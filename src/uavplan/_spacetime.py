@@ -1,0 +1,320 @@
+"""Numba kernels of the space-time deconfliction: where the UAVs already scheduled are, and
+when a UAV may pass each point of its path without coming too close to them.
+
+*Occupancy.* The scheduled UAVs' positions, sampled every ``step_s``, are kept in a grid of
+square cells (per cell a linked list of samples: time, position, owner). A UAV at point
+``p`` at time ``t`` is *blocked* when a sample within ``radius_km`` of ``p`` has a time
+within ``half_s`` of ``t`` (``radius_km`` is the separation plus what the sampling and the
+knots' spacing can hide; ``half_s`` half the sampling step).
+
+*Schedule.* Along a UAV's path, knots at arc lengths ``s[0] = 0 < ... < s[K] = L`` and
+points ``xy[k]``: the times it may pass knot ``k`` form a union of intervals, reached from
+those of knot ``k - 1`` at a speed in ``[vmin[k-1], vmax[k-1]]`` and not blocked at knot
+``k``. A forward sweep keeps each knot's intervals (at most ``MAX_INTERVALS``); a backward
+pass from the arrival picks each knot's time, keeping the speed of the stretch after it
+whenever that is allowed, so that speeds change only where they must.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from ._search import _heap_pop, _heap_push
+from .mesh import allowed_turn
+
+#: Reachable time intervals kept per knot (the earliest ones).
+MAX_INTERVALS = 48
+
+
+@njit(cache=True)
+def new_grid(x0, y0, cell_km, nx, ny, capacity):
+    """An empty occupancy grid: ``(head, meta, samples, nxt)``; ``meta`` holds the
+    origin, the cell size, the grid's shape and the number of samples."""
+    head = np.full(nx * ny, -1, dtype=np.int64)
+    meta = np.array([x0, y0, cell_km, nx, ny, 0.0])
+    samples = np.empty((capacity, 4))  # t, x, y, owner
+    nxt = np.empty(capacity, dtype=np.int64)
+    return head, meta, samples, nxt
+
+
+@njit(cache=True)
+def _cell(meta, x, y):
+    i = int(np.floor((x - meta[0]) / meta[2]))
+    j = int(np.floor((y - meta[1]) / meta[2]))
+    nx, ny = int(meta[3]), int(meta[4])
+    return min(max(i, 0), nx - 1), min(max(j, 0), ny - 1)
+
+
+@njit(cache=True)
+def add_samples(head, meta, samples, nxt, track, owner):
+    """Put a UAV's sampled positions (rows ``t, x, y``) into the grid as ``owner``'s."""
+    n = int(meta[5])
+    nx = int(meta[3])
+    for r in range(track.shape[0]):
+        if not np.isfinite(track[r, 1]):
+            continue
+        i, j = _cell(meta, track[r, 1], track[r, 2])
+        c = j * nx + i
+        samples[n, 0], samples[n, 1], samples[n, 2], samples[n, 3] = (
+            track[r, 0], track[r, 1], track[r, 2], owner)
+        nxt[n] = head[c]
+        head[c] = n
+        n += 1
+    meta[5] = n
+
+
+@njit(cache=True)
+def _blocked_times(head, meta, samples, nxt, px, py, radius, half, skip, out):
+    """The sample times near ``(px, py)`` of owners whose ``skip`` flag is not set, sorted
+    in ``out``; returns how many."""
+    nx = int(meta[3])
+    i0, j0 = _cell(meta, px - radius, py - radius)
+    i1, j1 = _cell(meta, px + radius, py + radius)
+    r2 = radius * radius
+    m = 0
+    for j in range(j0, j1 + 1):
+        for i in range(i0, i1 + 1):
+            k = head[j * nx + i]
+            while k >= 0:
+                dx = samples[k, 1] - px
+                dy = samples[k, 2] - py
+                if dx * dx + dy * dy < r2 and not skip[int(samples[k, 3])]:
+                    if m == out.shape[0]:
+                        grown = np.empty(2 * m)
+                        grown[:m] = out
+                        out = grown
+                    out[m] = samples[k, 0]
+                    m += 1
+                k = nxt[k]
+    out[:m].sort()
+    return out, m
+
+
+@njit(cache=True)
+def _free_parts(lo, hi, times, m, half, out_lo, out_hi, cap):
+    """``[lo, hi]`` less ``[t - half, t + half]`` for the sorted ``times``: the parts, at
+    most ``cap``, appended to ``out_*`` from index 0; returns how many."""
+    n = 0
+    cur = lo
+    for q in range(m):
+        a = times[q] - half
+        b = times[q] + half
+        if b < cur:
+            continue
+        if a > hi:
+            break
+        if a > cur and n < cap:
+            out_lo[n] = cur
+            out_hi[n] = min(a, hi)
+            n += 1
+        cur = max(cur, b)
+        if cur > hi:
+            break
+    if cur <= hi and n < cap:
+        out_lo[n] = cur
+        out_hi[n] = hi
+        n += 1
+    return n
+
+
+@njit(cache=True)
+def schedule(s_km, xy, vmin, vmax, t_dep, t_arr, head, meta, samples, nxt, radius, half,
+             skip_at):
+    """The times to pass each knot (see the module's description), or an empty array when
+    no schedule avoids the blocked times.
+
+    ``vmin[k]``, ``vmax[k]`` bound the speed (m/s) from knot ``k`` to ``k + 1``; the UAV
+    leaves knot 0 at ``t_dep`` and reaches the last at ``t_arr``. ``skip_at[k]`` are the
+    owners whose samples do not block knot ``k`` (``skip_at`` is ``(K + 1, owners)``: the
+    exemptions near a shared start or target).
+    """
+    n_knots = s_km.shape[0]
+    length = s_km[n_knots - 1]
+    cap = MAX_INTERVALS
+    r_lo = np.empty((n_knots, cap))
+    r_hi = np.empty((n_knots, cap))
+    count = np.zeros(n_knots, dtype=np.int64)
+    r_lo[0, 0] = t_dep
+    r_hi[0, 0] = t_dep
+    count[0] = 1
+    # the latest and earliest time each knot can be passed and still arrive at t_arr
+    late = np.empty(n_knots)
+    early = np.empty(n_knots)
+    late[n_knots - 1] = early[n_knots - 1] = t_arr
+    for k in range(n_knots - 2, -1, -1):
+        ds = (s_km[k + 1] - s_km[k]) * 1000.0
+        late[k] = late[k + 1] - ds / vmax[k]
+        early[k] = early[k + 1] - ds / vmin[k]
+    times = np.empty(64)
+    cand_lo = np.empty(cap)
+    cand_hi = np.empty(cap)
+    part_lo = np.empty(cap)
+    part_hi = np.empty(cap)
+    for k in range(1, n_knots):
+        ds = (s_km[k] - s_km[k - 1]) * 1000.0
+        # reachable from knot k - 1, merged
+        nc = 0
+        for q in range(count[k - 1]):
+            a = r_lo[k - 1, q] + ds / vmax[k - 1]
+            b = r_hi[k - 1, q] + ds / vmin[k - 1]
+            a = max(a, early[k])
+            b = min(b, late[k])
+            if a > b:
+                continue
+            if nc > 0 and a <= cand_hi[nc - 1]:
+                cand_hi[nc - 1] = max(cand_hi[nc - 1], b)
+            elif nc < cap:
+                cand_lo[nc] = a
+                cand_hi[nc] = b
+                nc += 1
+        if nc == 0:
+            return np.empty(0)
+        if k == n_knots - 1:  # the target: its own exemptions, and the arrival fixed
+            ok = False
+            for q in range(nc):
+                if cand_lo[q] - 1e-9 <= t_arr <= cand_hi[q] + 1e-9:
+                    ok = True
+            if not ok:
+                return np.empty(0)
+        times, m = _blocked_times(head, meta, samples, nxt, xy[k, 0], xy[k, 1], radius, half,
+                                  skip_at[k], times)
+        n = 0
+        for q in range(nc):
+            got = _free_parts(cand_lo[q], cand_hi[q], times, m, half, part_lo, part_hi,
+                              cap - n)
+            for g in range(got):
+                r_lo[k, n] = part_lo[g]
+                r_hi[k, n] = part_hi[g]
+                n += 1
+            if n == cap:
+                break
+        if n == 0:
+            return np.empty(0)
+        count[k] = n
+    last = n_knots - 1
+    inside = False
+    for q in range(count[last]):
+        if r_lo[last, q] - 1e-9 <= t_arr <= r_hi[last, q] + 1e-9:
+            inside = True
+    if not inside:
+        return np.empty(0)
+    # backwards: keep the speed of the stretch after each knot where it is allowed
+    out = np.empty(n_knots)
+    out[last] = t_arr
+    slope = (t_arr - t_dep) / (length * 1000.0) if length > 0 else 0.0
+    for k in range(last - 1, -1, -1):
+        ds = (s_km[k + 1] - s_km[k]) * 1000.0
+        lo = out[k + 1] - ds / vmin[k]
+        hi = out[k + 1] - ds / vmax[k]
+        want = out[k + 1] - ds * slope
+        best = np.inf
+        pick = want
+        tol = 1e-9 * max(1.0, abs(out[k + 1]))  # the sweep's rounding
+        for q in range(count[k]):
+            a = max(lo, r_lo[k, q])
+            b = min(hi, r_hi[k, q])
+            if a > b + tol:
+                continue
+            x = min(max(want, a), max(a, b))
+            if abs(x - want) < best:
+                best = abs(x - want)
+                pick = x
+        if best == np.inf:
+            return np.empty(0)
+        out[k] = pick
+        if ds > 0 and abs(pick - want) > 1e-9:
+            slope = (out[k + 1] - pick) / ds
+    out[0] = t_dep
+    return out
+
+
+@njit(cache=True)
+def _is_blocked(head, meta, samples, nxt, px, py, t, radius, half, skip):
+    """Whether a sample of an owner not in ``skip`` lies within ``radius`` of ``(px, py)``
+    and ``half`` of ``t``."""
+    nx = int(meta[3])
+    i0, j0 = _cell(meta, px - radius, py - radius)
+    i1, j1 = _cell(meta, px + radius, py + radius)
+    r2 = radius * radius
+    for j in range(j0, j1 + 1):
+        for i in range(i0, i1 + 1):
+            k = head[j * nx + i]
+            while k >= 0:
+                if abs(samples[k, 0] - t) < half:
+                    dx = samples[k, 1] - px
+                    dy = samples[k, 2] - py
+                    if dx * dx + dy * dy < r2 and not skip[int(samples[k, 3])]:
+                        return True
+                k = nxt[k]
+    return False
+
+
+@njit(cache=True)
+def timed_astar(neighbor, cost, step_km, nx, spacing, h, start, head, target, turn, t0_s,
+                s_per_km, head_g, meta, samples, nxt, radius, half, skip_start, skip_end,
+                exempt_km, budget):
+    """The cheapest path ``start -> target`` (moves obeying the turning rule, ``head`` the
+    heading into ``start``) whose nodes are not blocked when a UAV leaving ``start`` at
+    ``t0_s`` and flying ``s_per_km`` seconds a km passes them; ``h`` is a lower bound of
+    each node's cost to the target. Within ``exempt_km`` of the start (the target) the
+    samples of the owners in ``skip_start`` (``skip_end``) do not block. Returns the nodes
+    (empty when none is found within ``budget`` expansions)."""
+    n = neighbor.shape[0]
+    g = np.full(n * 8 + 1, np.inf)
+    length = np.zeros(n * 8 + 1)
+    parent = np.full(n * 8 + 1, -1, dtype=np.int64)
+    cap = 16 * n + 16
+    keys = np.empty(cap)
+    items = np.empty(cap, dtype=np.int64)
+    root = n * 8  # the start, with its own heading
+    g[root] = 0.0
+    size = _heap_push(keys, items, 0, h[start], root)
+    sx, sy = (start % nx) * spacing, (start // nx) * spacing
+    tx, ty = (target % nx) * spacing, (target // nx) * spacing
+    e2 = exempt_km * exempt_km
+    no_skip = np.zeros_like(skip_start)
+    expanded = 0
+    while size > 0 and expanded < budget:
+        size = _heap_pop(keys, items, size)
+        key = items[size]
+        f = keys[size]
+        node = start if key == root else key // 8
+        hd = head if key == root else key % 8
+        if f > g[key] + h[node] + 1e-9:
+            continue  # a stale entry
+        expanded += 1
+        if node == target:
+            out = np.empty(n + 1, dtype=np.int64)
+            m = 0
+            while key >= 0:
+                out[m] = start if key == root else key // 8
+                m += 1
+                key = parent[key]
+            return out[:m][::-1].copy()
+        for d in range(8):
+            u = neighbor[node, d]
+            if u < 0 or not allowed_turn(hd, d, turn) or not cost[node, d] < np.inf:
+                continue
+            gu = g[key] + cost[node, d]
+            ku = u * 8 + d
+            if not gu < g[ku]:
+                continue
+            su = length[key] + step_km[d]
+            px, py = (u % nx) * spacing, (u // nx) * spacing
+            if (px - sx) ** 2 + (py - sy) ** 2 < e2:
+                skip = skip_start
+            elif (px - tx) ** 2 + (py - ty) ** 2 < e2:
+                skip = skip_end
+            else:
+                skip = no_skip
+            if _is_blocked(head_g, meta, samples, nxt, px, py, t0_s + su * s_per_km, radius,
+                           half, skip):
+                continue
+            g[ku] = gu
+            length[ku] = su
+            parent[ku] = key
+            if size == cap:
+                break
+            size = _heap_push(keys, items, size, gu + h[u], ku)
+    return np.empty(0, dtype=np.int64)
