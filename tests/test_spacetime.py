@@ -39,8 +39,9 @@ def test_blocked_times_are_the_samples_near_a_point():
     for _ in range(50):
         px, py = rng.uniform(-9, 9, 2)
         skip = rng.random(3) < 0.3
-        got, m = ST._blocked_times(*grid, px, py, 1.5, 0.5, skip, np.empty(4))
-        assert got[:m].tolist() == naive.blocked_times(samples, px, py, 1.5, skip)
+        got, m = ST._blocked_times(*grid, px, py, 1.5, 0.5, skip, np.empty((4, 2)))
+        want = naive.blocked_times(samples, px, py, 1.5, skip)
+        assert np.allclose(got[:m, 0] + 0.5, want) and np.allclose(got[:m, 1] - 0.5, want)
 
 
 def _crossing_samples(t_cross, v_mps=250.0, step=0.5):

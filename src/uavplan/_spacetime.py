@@ -2,10 +2,12 @@
 when a UAV may pass each point of its path without coming too close to them.
 
 *Occupancy.* The scheduled UAVs' positions, sampled every ``step_s``, are kept in a grid of
-square cells (per cell a linked list of samples: time, position, owner). A UAV at point
-``p`` at time ``t`` is *blocked* when a sample within ``radius_km`` of ``p`` has a time
-within ``half_s`` of ``t`` (``radius_km`` is the separation plus what the sampling and the
-knots' spacing can hide; ``half_s`` half the sampling step).
+square cells (per cell a linked list of samples: a time span, a position, an owner; a
+flying UAV's samples span one instant, a holding circle's points the whole hold). A UAV
+at point ``p`` at time ``t`` is *blocked* when a sample within ``radius_km`` of ``p`` spans
+a time within ``half_s`` of ``t`` (``radius_km`` is the separation plus what the sampling
+and the knots' spacing can hide; ``half_s`` half the sampling step and what the knots'
+spacing hides in time).
 
 *Schedule.* Along a UAV's path, knots at arc lengths ``s[0] = 0 < ... < s[K] = L`` and
 points ``xy[k]``: the times it may pass knot ``k`` form a union of intervals, reached from
@@ -30,10 +32,12 @@ MAX_INTERVALS = 48
 @njit(cache=True)
 def new_grid(x0, y0, cell_km, nx, ny, capacity):
     """An empty occupancy grid: ``(head, meta, samples, nxt)``; ``meta`` holds the
-    origin, the cell size, the grid's shape and the number of samples."""
+    origin, the cell size, the grid's shape and the number of samples, ``samples`` rows
+    ``(t_from, t_to, x, y, owner)``: the owner is near ``(x, y)`` from ``t_from`` to
+    ``t_to``."""
     head = np.full(nx * ny, -1, dtype=np.int64)
     meta = np.array([x0, y0, cell_km, nx, ny, 0.0])
-    samples = np.empty((capacity, 4))  # t, x, y, owner
+    samples = np.empty((capacity, 5))
     nxt = np.empty(capacity, dtype=np.int64)
     return head, meta, samples, nxt
 
@@ -47,27 +51,38 @@ def _cell(meta, x, y):
 
 
 @njit(cache=True)
+def _put(head, meta, samples, nxt, t_from, t_to, x, y, owner):
+    n = int(meta[5])
+    i, j = _cell(meta, x, y)
+    c = j * int(meta[3]) + i
+    samples[n, 0], samples[n, 1], samples[n, 2], samples[n, 3], samples[n, 4] = (
+        t_from, t_to, x, y, owner)
+    nxt[n] = head[c]
+    head[c] = n
+    meta[5] = n + 1
+
+
+@njit(cache=True)
 def add_samples(head, meta, samples, nxt, track, owner):
     """Put a UAV's sampled positions (rows ``t, x, y``) into the grid as ``owner``'s."""
-    n = int(meta[5])
-    nx = int(meta[3])
     for r in range(track.shape[0]):
-        if not np.isfinite(track[r, 1]):
-            continue
-        i, j = _cell(meta, track[r, 1], track[r, 2])
-        c = j * nx + i
-        samples[n, 0], samples[n, 1], samples[n, 2], samples[n, 3] = (
-            track[r, 0], track[r, 1], track[r, 2], owner)
-        nxt[n] = head[c]
-        head[c] = n
-        n += 1
-    meta[5] = n
+        if np.isfinite(track[r, 1]):
+            _put(head, meta, samples, nxt, track[r, 0], track[r, 0], track[r, 1], track[r, 2],
+                 owner)
+
+
+@njit(cache=True)
+def add_area(head, meta, samples, nxt, points, t_from, t_to, owner):
+    """``owner`` may be near any of ``points`` (rows ``x, y``) from ``t_from`` to ``t_to``
+    (a holding circle, whatever the speed it is flown at)."""
+    for r in range(points.shape[0]):
+        _put(head, meta, samples, nxt, t_from, t_to, points[r, 0], points[r, 1], owner)
 
 
 @njit(cache=True)
 def _blocked_times(head, meta, samples, nxt, px, py, radius, half, skip, out):
-    """The sample times near ``(px, py)`` of owners whose ``skip`` flag is not set, sorted
-    in ``out``; returns how many."""
+    """The time spans near ``(px, py)`` of owners whose ``skip`` flag is not set, as rows
+    ``(t_from - half, t_to + half)`` of ``out`` sorted by their start; returns how many."""
     nx = int(meta[3])
     i0, j0 = _cell(meta, px - radius, py - radius)
     i1, j1 = _cell(meta, px + radius, py + radius)
@@ -77,29 +92,32 @@ def _blocked_times(head, meta, samples, nxt, px, py, radius, half, skip, out):
         for i in range(i0, i1 + 1):
             k = head[j * nx + i]
             while k >= 0:
-                dx = samples[k, 1] - px
-                dy = samples[k, 2] - py
-                if dx * dx + dy * dy < r2 and not skip[int(samples[k, 3])]:
+                dx = samples[k, 2] - px
+                dy = samples[k, 3] - py
+                if dx * dx + dy * dy < r2 and not skip[int(samples[k, 4])]:
                     if m == out.shape[0]:
-                        grown = np.empty(2 * m)
+                        grown = np.empty((2 * m, 2))
                         grown[:m] = out
                         out = grown
-                    out[m] = samples[k, 0]
+                    out[m, 0] = samples[k, 0] - half
+                    out[m, 1] = samples[k, 1] + half
                     m += 1
                 k = nxt[k]
-    out[:m].sort()
+    if m > 1:
+        order = np.argsort(out[:m, 0])
+        out[:m] = out[:m][order]
     return out, m
 
 
 @njit(cache=True)
-def _free_parts(lo, hi, times, m, half, out_lo, out_hi, cap):
-    """``[lo, hi]`` less ``[t - half, t + half]`` for the sorted ``times``: the parts, at
-    most ``cap``, appended to ``out_*`` from index 0; returns how many."""
+def _free_parts(lo, hi, spans, m, out_lo, out_hi, cap):
+    """``[lo, hi]`` less the ``spans`` (sorted by their start): the parts, at most ``cap``,
+    written to ``out_*`` from index 0; returns how many."""
     n = 0
     cur = lo
     for q in range(m):
-        a = times[q] - half
-        b = times[q] + half
+        a = spans[q, 0]
+        b = spans[q, 1]
         if b < cur:
             continue
         if a > hi:
@@ -146,7 +164,7 @@ def schedule(s_km, xy, vmin, vmax, t_dep, t_arr, head, meta, samples, nxt, radiu
         ds = (s_km[k + 1] - s_km[k]) * 1000.0
         late[k] = late[k + 1] - ds / vmax[k]
         early[k] = early[k + 1] - ds / vmin[k]
-    times = np.empty(64)
+    times = np.empty((64, 2))
     cand_lo = np.empty(cap)
     cand_hi = np.empty(cap)
     part_lo = np.empty(cap)
@@ -181,8 +199,7 @@ def schedule(s_km, xy, vmin, vmax, t_dep, t_arr, head, meta, samples, nxt, radiu
                                   skip_at[k], times)
         n = 0
         for q in range(nc):
-            got = _free_parts(cand_lo[q], cand_hi[q], times, m, half, part_lo, part_hi,
-                              cap - n)
+            got = _free_parts(cand_lo[q], cand_hi[q], times, m, part_lo, part_hi, cap - n)
             for g in range(got):
                 r_lo[k, n] = part_lo[g]
                 r_hi[k, n] = part_hi[g]
@@ -241,10 +258,10 @@ def _is_blocked(head, meta, samples, nxt, px, py, t, radius, half, skip):
         for i in range(i0, i1 + 1):
             k = head[j * nx + i]
             while k >= 0:
-                if abs(samples[k, 0] - t) < half:
-                    dx = samples[k, 1] - px
-                    dy = samples[k, 2] - py
-                    if dx * dx + dy * dy < r2 and not skip[int(samples[k, 3])]:
+                if samples[k, 0] - half < t < samples[k, 1] + half:
+                    dx = samples[k, 2] - px
+                    dy = samples[k, 3] - py
+                    if dx * dx + dy * dy < r2 and not skip[int(samples[k, 4])]:
                         return True
                 k = nxt[k]
     return False

@@ -52,18 +52,23 @@ HOLD_SAMPLES = 72
 
 
 def _held_trajectory(mesh: Mesh, waypoints_km, min_radius_km: float, loops: int,
-                     radius_km: float) -> tuple:
+                     radius_km: float, avoid_km=None) -> tuple:
     """The trajectory of a UAV that flies ``loops`` holding loops first, and which way
     round: counter-clockwise unless the clockwise circle crosses less threat (Eq. 2, the
-    mesh's threats). Returns ``(trajectory, clockwise, threat of one loop)``."""
+    mesh's threats), or, with ``avoid_km`` (points: the other UAVs' starts) and as much
+    threat either way, unless the clockwise circle keeps farther from those points.
+    Returns ``(trajectory, clockwise, threat of one loop)``."""
     best = None
     for clockwise in (False, True):
         traj = smooth_path(waypoints_km, min_radius_km, loops, radius_km, clockwise)
         pts = traj.at(np.linspace(0.0, 2.0 * np.pi * radius_km, HOLD_SAMPLES + 1))
         threat = float(segment_threat_cost(pts[:-1], pts[1:], mesh.threats).sum())
-        if best is None or threat < best[2]:
-            best = (traj, clockwise, threat)
-    return best
+        gap = 0.0
+        if avoid_km is not None and len(avoid_km):
+            gap = -float(np.hypot(*(pts[:, None, :] - avoid_km[None]).transpose(2, 0, 1)).min())
+        if best is None or (threat, gap) < (best[2], best[3]):
+            best = (traj, clockwise, threat, gap)
+    return best[:3]
 
 
 def _planner_of(scenario: Scenario, algorithm: str | None, planner, colonies) -> Planner:

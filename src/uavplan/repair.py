@@ -20,7 +20,7 @@ The stop condition is asked between rounds and before each extra order.
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -187,61 +187,127 @@ class Separated:
     notes: list[str]
 
 
-#: Rounds of the space-time repair at most (each: schedule in time, check, reroute).
-SPACE_TIME_ROUNDS = 8
-#: Later ETAs tried, as shares of the flight time to the earliest ETA.
+#: Later ETAs tried, as shares of the flight time to the earliest ETA: a later ETA gives
+#: the UAVs speed slack to pass the same places at different moments.
 ETA_STEPS = (0.0, 0.05, 0.1, 0.2)
-#: Expansions a timed reroute may spend, per mesh node.
-REROUTE_BUDGET_PER_NODE = 4
+#: Expansions a timed reroute may spend, per (node, heading) state of the mesh.
+REROUTE_BUDGET = 4
 
 
-def _sample_grid(motions: list, radius: float):
-    """An occupancy grid of ``motions`` (owner = index; ``None`` skipped)."""
-    tracks = [(k, sep_mod.track(m, retiming.SAMPLE_S)) for k, m in enumerate(motions)
-              if m is not None]
-    pts = np.concatenate([t[:, 1:3] for _, t in tracks])
-    lo, hi = pts.min(axis=0) - radius, pts.max(axis=0) + radius
-    shape = np.maximum(np.ceil((hi - lo) / radius).astype(np.int64), 1)
-    grid = ST.new_grid(lo[0], lo[1], radius, int(shape[0]), int(shape[1]), len(pts) + 1)
-    for k, t in tracks:
-        ST.add_samples(*grid, t, float(k))
-    return grid
-
-
-def _timed_reroute(query: Query, i: int, flown: Flown, grid, owners: int, radius: float,
-                   separation_km: float, heuristic: dict) -> np.ndarray:
-    """UAV ``i``'s cheapest path that keeps clear of where the others are when it passes,
-    flying at its present speed; empty when there is none."""
+def _timed_reroute(query: Query, k: int, flown: Flown, scheduler, separation_km: float,
+                   heuristic: dict) -> np.ndarray:
+    """UAV ``k``'s cheapest path that keeps clear of where the UAVs timed so far are when it
+    passes, flying at its present speed; empty when there is none."""
     mesh = query.mesh
-    target = int(query.targets[i])
+    target = int(query.targets[k])
     if target not in heuristic:
         blocked = np.zeros(mesh.n_nodes, dtype=np.bool_)
         heuristic[target] = S.node_cost_to_go(mesh.neighbor, mesh.cost, target, blocked)
-    length = flown.trajectory.length_km
-    s_per_km = (flown.arrival_s - flown.departure_s) / max(length, 1e-9)
-    skip = np.zeros(owners, dtype=np.bool_)
-    skip[i] = True
-    start_xy = mesh.xy(int(query.starts[i]))
-    target_xy = mesh.xy(target)
-    ends = [(mesh.xy(int(s)), mesh.xy(int(t))) for s, t in zip(query.starts, query.targets,
-                                                                  strict=True)]
-    skip_start, skip_end = skip.copy(), skip.copy()
-    for j, (s, t) in enumerate(ends):
-        skip_start[j] |= bool(np.allclose(s, start_xy))
-        skip_end[j] |= bool(np.allclose(t, target_xy))
+    s_per_km = (flown.arrival_s - flown.departure_s) / max(flown.trajectory.length_km, 1e-9)
+    skip = scheduler._skip(k, np.array([mesh.xy(int(query.starts[k])), mesh.xy(target)]))
+    skip[:, k] = True
     vmin = flown.speed_range_mps[0]
     half = retiming.SAMPLE_S / 2.0 + mesh.spacing_km * 1000.0 / (2.0 * vmin)
     path = ST.timed_astar(mesh.neighbor, mesh.cost, mesh.step_km, mesh.nx, mesh.spacing_km,
-                          heuristic[target], int(query.starts[i]), int(query.headings[i]),
-                          target, query.turn, flown.departure_s, s_per_km, *grid,
-                          radius + mesh.spacing_km / 2.0, half, skip_start, skip_end,
-                          separation_km, REROUTE_BUDGET_PER_NODE * mesh.n_nodes * 8)
+                          heuristic[target], int(query.starts[k]), int(query.headings[k]),
+                          target, query.turn, flown.departure_s, s_per_km, *scheduler.grid,
+                          scheduler.radius + mesh.spacing_km / 2.0, half, skip[0], skip[1],
+                          separation_km, REROUTE_BUDGET * mesh.n_nodes * 8)
     if len(path) == 0 or len(np.unique(path)) < len(path):
         return np.empty(0, dtype=np.int64)
     return path
 
 
-SpaceTimeDecide = Callable[[list, np.ndarray, "float | None"], Decision]
+SpaceTimeDecide = Callable[["float | None"], Decision]
+
+#: A UAV that flies holding loops is given this share of its speed range above its least
+#: speed (and loops to match): at the least speed it could neither fly its path slower
+#: nor its loops faster, and so could not give way in time at all.
+HOLD_SLACK = 0.2
+
+
+def _hold_slack(decision: Decision, flown: list[Flown]) -> Decision:
+    """The decision with each holding UAV's speed raised to :data:`HOLD_SLACK` of its
+    range (the same ETA; more, or wider, loops)."""
+    speeds, holds = list(decision.speed_mps), list(decision.hold)
+    for k, (hold, f) in enumerate(zip(decision.hold, flown, strict=True)):
+        if hold is None or f.trajectory is None or f.arrival_s is None:
+            continue
+        vmin, vmax = f.speed_range_mps
+        want = vmin + HOLD_SLACK * (vmax - vmin)
+        if speeds[k] >= want:
+            continue
+        loops, radius = hold
+        path_km = f.trajectory.length_km - 2.0 * np.pi * radius * loops
+        extra = want * (f.arrival_s - f.departure_s) / 1000.0 - path_km
+        more = max(loops, int(np.floor(extra / (2.0 * np.pi * radius) + 1e-12)))
+        speeds[k] = want
+        holds[k] = (more, extra / (2.0 * np.pi * more))
+    return replace(decision, speed_mps=speeds, hold=holds)
+
+
+def _time_team(query, cands, decision, flown, separation_km, fixed, stop, reroute,
+               heuristic, first=()):
+    """One pass of prioritized planning in time (:mod:`uavplan.retiming`); with
+    ``reroute``, a UAV that cannot be timed on its path is rerouted around the UAVs timed
+    before it (a timed A*) and timed on the new path. Returns the decision (with the
+    reroutes chosen), the flights, the timetables and the UAVs left untimed."""
+    n = len(flown)
+    trajs = [f.trajectory for f in flown]
+    deps = [f.departure_s for f in flown]
+    arrs = [f.arrival_s if f.arrival_s is not None else f.departure_s for f in flown]
+    ranges = [f.speed_range_mps for f in flown]
+    flying = [k for k in range(n) if trajs[k] is not None]
+    tables = [None] * n
+    if not flying:
+        return decision, flown, tables, []
+    mesh = query.mesh
+    extent = (0.0, 0.0, (mesh.nx - 1) * mesh.spacing_km, (mesh.ny - 1) * mesh.spacing_km)
+    for k in flying:
+        pts = trajs[k].sample(retiming.KNOT_KM)
+        extent = (*np.minimum(extent[:2], pts.min(axis=0)),
+                  *np.maximum(extent[2:], pts.max(axis=0)))
+    ends = [(query.mesh.xy(int(query.starts[k])), query.mesh.xy(int(query.targets[k])))
+            for k in range(n)]
+    capacity = 2 * retiming.sample_capacity(trajs, deps, arrs)  # reroutes may be longer
+    scheduler = retiming.Scheduler(extent, capacity, n, ends, separation_km,
+                                   max(r[1] for r in ranges), fixed)
+    choice, speeds, holds = list(decision.choice), list(decision.speed_mps), list(decision.hold)
+    flown = list(flown)
+    # holding loops first: every UAV keeps clear of a holding circle while it may be flown
+    hold_km = [2.0 * np.pi * holds[k][1] * holds[k][0] if holds[k] else 0.0 for k in range(n)]
+    hold_s = [hold_km[k] * 1000.0 / speeds[k] if hold_km[k] else 0.0 for k in range(n)]
+    for k in flying:
+        if hold_km[k]:
+            circle = trajs[k].at(np.linspace(0.0, 2.0 * np.pi * holds[k][1], 64))
+            ST.add_area(*scheduler.grid, circle, deps[k],
+                        deps[k] + hold_km[k] * 1000.0 / ranges[k][0], float(k))
+    failed = []
+    order = retiming.slack_order(trajs, deps, arrs, ranges)
+    order = [k for k in first if k in order] + [k for k in order if k not in first]
+    for k in order:
+        table = None if stop() else scheduler.timetable(k, flown[k].trajectory, deps[k],
+                                                        arrs[k], ranges[k], hold_km[k],
+                                                        hold_s[k])
+        if table is None and reroute and not hold_km[k] and not stop():
+            path = _timed_reroute(query, k, flown[k], scheduler, separation_km, heuristic)
+            if len(path):
+                a, _ = cands.offer(k, path)
+                new = cands[k][a].trajectory
+                speed = new.length_km * 1000.0 / (arrs[k] - deps[k])
+                if ranges[k][0] <= speed <= ranges[k][1] and a != choice[k]:
+                    table = scheduler.timetable(k, new, deps[k], arrs[k], ranges[k])
+                    if table is not None:
+                        choice[k], speeds[k], holds[k] = a, speed, None
+                        flown[k] = Flown(new, deps[k], flown[k].arrival_s, ranges[k])
+        if table is None:
+            failed.append(k)
+            table = retiming.Timetable.constant(flown[k].trajectory.length_km, deps[k],
+                                                arrs[k])
+        tables[k] = table
+        scheduler.add(k, table.motion(flown[k].trajectory), from_s=deps[k] + hold_s[k])
+    decision = replace(decision, choice=choice, speed_mps=speeds, hold=holds)
+    return decision, flown, tables, failed
 
 
 def separate_in_space_time(query: Query, cands: CandidateSets, decide: SpaceTimeDecide,
@@ -249,85 +315,41 @@ def separate_in_space_time(query: Query, cands: CandidateSets, decide: SpaceTime
                            stop: Stop, ids, fixed: Sequence[np.ndarray] = ()) -> Separated:
     """Keep every pair of UAVs ``separation_km`` apart at every instant.
 
-    Each round: the decider's choice is flown to timetables that keep the UAVs apart in
-    time (:func:`uavplan.retiming.schedule_team`); its conflicts are checked exactly. Where
-    some remain, the UAVs in them are rerouted around where the others are when they pass
-    (a timed A*), their new paths offered to the decider, and the option pairs that
-    conflicted are counted as conflicts (at ``planner.conflict_cost``) when it chooses
-    again; when no reroute is new, the ETA is allowed later (:data:`ETA_STEPS`), which
-    gives the UAVs speed slack to separate in time. The best round (fewest conflicting
-    pairs, then cost) is returned.
+    The decider's choice (the cheapest, conflicts aside) is timed UAV after UAV so that
+    each keeps clear of those before it (:func:`uavplan.retiming.schedule_team`'s
+    prioritized planning in time), and the result is checked exactly
+    (:func:`uavplan.separation.check_team`). Where conflicts remain, a later ETA is tried
+    (:data:`ETA_STEPS`: it gives the UAVs speed slack), first on the same paths; then, ETA
+    by ETA, a UAV that cannot be timed on its path is rerouted around where the others are
+    when it passes (a timed A*) and its new path offered as a candidate. The first
+    conflict-free plan is returned, else the one with the fewest conflicting pairs (then
+    the cheapest).
     """
-    n = len(cands)
-    seeds: list[list[int | None]] = []
-    learned: dict[tuple[int, int], int] = {}
     heuristic: dict[int, np.ndarray] = {}
-    notes: list[str] = []
-    level = 0
-    first_eta = None
     best = None
-
-    def matrix() -> np.ndarray:
-        first = np.concatenate([[0], np.cumsum([len(c) for c in cands.sets])])
-        conf = np.zeros((first[-1], first[-1]), dtype=np.int64)
-        for (p, q), k in learned.items():
-            conf[p, q] = conf[q, p] = k
-        return conf, first
-
-    decision = decide(seeds, matrix()[0], None)
-    for _ in range(SPACE_TIME_ROUNDS):
-        flown = fly(decision)
-        trajs = [f.trajectory for f in flown]
-        arrivals = [f.arrival_s if f.arrival_s is not None else f.departure_s for f in flown]
-        tables, failed = retiming.schedule_team(
-            trajs, [f.departure_s for f in flown], arrivals,
-            [f.speed_range_mps for f in flown], separation_km, fixed, stop)
-        motions = [t.motion(tr) if tr is not None else None
-                   for t, tr in zip(tables, trajs, strict=True)]
-        checked = sep_mod.check_team([*motions, *fixed], separation_km,
-                                     [*ids, *range(n, n + len(fixed))])
-        pairs = {v.uavs for v in checked.violations}
-        cost = sum(cands[i][a].planning_cost for i, a in enumerate(decision.choice)
-                   if a is not None)
-        score = (len(pairs), cost)
-        if best is None or score < best[0]:
-            best = (score, Separated(decision, tables, checked, list(notes)))
-        if not pairs or stop() or decision.eta_s is None:
-            break
-        if first_eta is None:
-            first_eta = decision.eta_s
-        # reroute the UAVs in conflicts, those the schedule could not place first
-        index = {name: k for k, name in enumerate(ids)}
-        involved = sorted({index[u] for p in pairs for u in p if u in index},
-                          key=lambda i: (i not in failed, i))
-        radius = separation_km + retiming.KNOT_KM / 2.0
-        grid = _sample_grid([*motions, *fixed], radius)
-        choice = list(decision.choice)
-        added = False
-        for i in involved:
-            if stop() or flown[i].trajectory is None:
-                break
-            path = _timed_reroute(query, i, flown[i], grid, n + len(fixed), radius,
-                                  separation_km, heuristic)
-            if len(path):
-                k, new = cands.offer(i, path)
-                if new:
-                    choice[i] = k
-                    added = True
-        _, first = matrix()
-        for p in pairs:
-            if all(u in index for u in p):
-                a, b = (index[u] for u in p)
-                if decision.choice[a] is not None and decision.choice[b] is not None:
-                    key = (int(first[a] + decision.choice[a]), int(first[b] + decision.choice[b]))
-                    learned[key] = learned.get(key, 0) + 1
-        if added:
-            seeds.append(choice)
-        elif level + 1 < len(ETA_STEPS):
-            level += 1
-        else:
-            break
-        flight_s = first_eta - min(f.departure_s for f in flown)
-        later = first_eta + ETA_STEPS[level] * flight_s if level else None
-        decision = decide(seeds, matrix()[0], later)
+    earliest = decide(None)
+    levels = [None]
+    if earliest.eta_s is not None:
+        span = earliest.eta_s - min(f.departure_s for f in fly(earliest))
+        levels += [earliest.eta_s + step * span for step in ETA_STEPS[1:]]
+    stuck: dict[int, list[int]] = {}  # per ETA level, the UAVs timing alone could not place
+    for reroute in (False, True):
+        for level, later in enumerate(levels):
+            decision = earliest if later is None else decide(later)
+            decision = _hold_slack(decision, fly(decision))
+            decision, flown, tables, failed = _time_team(
+                query, cands, decision, fly(decision), separation_km, fixed, stop, reroute,
+                heuristic, stuck.get(level, ()) if reroute else ())
+            stuck.setdefault(level, failed)
+            motions = [t.motion(f.trajectory) if t is not None else None
+                       for t, f in zip(tables, flown, strict=True)]
+            checked = sep_mod.check_team([*motions, *fixed], separation_km,
+                                         [*ids, *range(len(ids), len(ids) + len(fixed))])
+            pairs = len({v.uavs for v in checked.violations})
+            cost = sum(cands[i][a].planning_cost for i, a in enumerate(decision.choice)
+                       if a is not None)
+            if best is None or (pairs, cost) < best[0]:
+                best = ((pairs, cost), Separated(decision, tables, checked, []))
+            if not pairs or stop():
+                return best[1]
     return best[1]

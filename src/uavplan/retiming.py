@@ -135,6 +135,99 @@ def _compress(trajectory: Trajectory, s_km: np.ndarray, t_s: np.ndarray) -> Time
     return Timetable(s_km[keep], t_s[keep])
 
 
+class Scheduler:
+    """Timetables planned one UAV after another around an occupancy grid of those already
+    timed (and of ``fixed`` motions: UAVs that do not replan).
+
+    The grid covers ``extent_km`` (``(xmin, ymin, xmax, ymax)``: every path it will be asked
+    about); ``capacity`` bounds the samples it holds; ``owners`` numbers the UAVs (the fixed
+    motions are owners ``owners, owners + 1, ...``). ``ends[k]`` are UAV ``k``'s start and
+    target, for the exemptions at shared ones.
+    """
+
+    def __init__(self, extent_km, capacity: int, owners: int, ends, separation_km: float,
+                 v_top_mps: float, fixed: Sequence[np.ndarray] = ()) -> None:
+        self.sep = separation_km
+        self.radius = separation_km + KNOT_KM / 2.0 + v_top_mps * SAMPLE_S / 2000.0
+        tracks = [sep_mod.track(m, SAMPLE_S) for m in fixed]
+        lo = np.array(extent_km[:2], dtype=float) - self.radius
+        hi = np.array(extent_km[2:], dtype=float) + self.radius
+        for t in tracks:
+            lo = np.minimum(lo, t[:, 1:3].min(axis=0) - self.radius)
+            hi = np.maximum(hi, t[:, 1:3].max(axis=0) + self.radius)
+        shape = np.maximum(np.ceil((hi - lo) / self.radius).astype(np.int64), 1)
+        capacity += sum(len(t) for t in tracks) + 16
+        self.grid = ST.new_grid(lo[0], lo[1], self.radius, int(shape[0]), int(shape[1]),
+                                int(capacity))
+        self.owners = owners + len(fixed)
+        self.ends = np.asarray(ends, dtype=float).reshape(-1, 2, 2)
+        for k, t in enumerate(tracks):
+            ST.add_samples(*self.grid, t, float(owners + k))
+
+    def _skip(self, k: int, xy: np.ndarray) -> np.ndarray:
+        """Per knot, the owners that do not block it: those sharing UAV ``k``'s start
+        (target) near that start (target)."""
+        skip = np.zeros((len(xy), self.owners), dtype=np.bool_)
+        skip[:, k] = True  # its own holding loops, timed before it
+        start, target = self.ends[k]
+        for j, (s, t) in enumerate(self.ends):
+            if j == k:
+                continue
+            if np.allclose(s, start, atol=sep_mod.SHARED_TOL_KM):
+                skip[np.hypot(*(xy - start).T) < self.sep, j] = True
+            if np.allclose(t, target, atol=sep_mod.SHARED_TOL_KM):
+                skip[np.hypot(*(xy - target).T) < self.sep, j] = True
+        return skip
+
+    def timetable(self, k: int, trajectory: Trajectory, departure_s: float, arrival_s: float,
+                  speed_range_mps: tuple[float, float], hold_km: float = 0.0,
+                  hold_s: float = 0.0) -> Timetable | None:
+        """UAV ``k``'s timetable clear of the UAVs timed so far, or ``None``. Its first
+        ``hold_km`` (holding loops) are flown in ``hold_s`` at one speed, as they are: only
+        the path after them is timed."""
+        s_km = _knots(trajectory, KNOT_KM)
+        s_km = np.concatenate([[0.0], s_km[s_km > hold_km]]) if hold_km > 0 else s_km
+        if hold_km > 0:
+            s_km = np.insert(s_km, 1, hold_km) if s_km[1] > hold_km else s_km
+        xy = trajectory.at(s_km)
+        vmin, vmax = speed_range_mps
+        steps = len(s_km) - 1
+        half = SAMPLE_S / 2.0 + KNOT_KM * 1000.0 / (2.0 * vmin)
+        # bounds eased a little, so that a UAV at a bound (rounding) still fits
+        lo = np.full(steps, vmin * (1.0 - SPEED_RTOL / 10))
+        hi = np.full(steps, vmax * (1.0 + SPEED_RTOL / 10))
+        del hold_s  # the loops may be flown at any speed in range
+        times = ST.schedule(s_km, xy, lo, hi, float(departure_s), float(arrival_s),
+                            *self.grid, self.radius, half, self._skip(k, xy))
+        if not len(times):
+            return None
+        table = _compress(trajectory, s_km, times)
+        return table if table.fits(vmin, vmax) else None
+
+    def add(self, k: int, motion_rows: np.ndarray, from_s: float = -np.inf,
+            to_s: float = np.inf) -> None:
+        """UAV ``k``'s motion from ``from_s`` to ``to_s`` is timed: the others keep clear
+        of it."""
+        track = sep_mod.track(motion_rows, SAMPLE_S)
+        ST.add_samples(*self.grid, track[(track[:, 0] >= from_s) & (track[:, 0] <= to_s)],
+                       float(k))
+
+
+def slack_order(trajectories, departures_s, arrivals_s, speed_ranges) -> list[int]:
+    """The flying UAVs, least speed slack (the time they could still lose) first."""
+    flying = [k for k, tr in enumerate(trajectories) if tr is not None]
+    return sorted(flying, key=lambda k: ((arrivals_s[k] - departures_s[k])
+                                         - trajectories[k].length_km * 1000.0
+                                         / speed_ranges[k][1], k))
+
+
+def sample_capacity(trajectories, departures_s, arrivals_s) -> int:
+    """Samples the grid needs for these UAVs (each timed once)."""
+    return int(sum((a - d) / SAMPLE_S + tr.length_km / KNOT_KM + 4
+                   for tr, d, a in zip(trajectories, departures_s, arrivals_s, strict=True)
+                   if tr is not None))
+
+
 def schedule_team(
     trajectories: Sequence[Trajectory | None],
     departures_s: Sequence[float],
@@ -145,72 +238,31 @@ def schedule_team(
     stop: Stop = NEVER,
 ) -> tuple[list[Timetable | None], list[int]]:
     """Timetables that keep the team apart in time, UAV after UAV (prioritized planning in
-    time): the UAVs with least speed slack first, each one's timetable chosen to avoid
-    every UAV scheduled before it and the ``fixed`` motions.
+    time, :func:`slack_order`): each one's timetable avoids every UAV timed before it and
+    the ``fixed`` motions.
 
     Returns the timetables (``None`` for a UAV that does not fly; constant speed for one
-    that could not be scheduled) and the UAVs that could not be scheduled.
+    that could not be timed) and the UAVs that could not be timed.
     """
     n = len(trajectories)
-    flying = [k for k in range(n) if trajectories[k] is not None]
     tables: list[Timetable | None] = [None] * n
+    flying = [k for k in range(n) if trajectories[k] is not None]
     if not flying:
         return tables, []
-    v_top = max(speed_ranges[k][1] for k in flying)
-    radius = separation_km + KNOT_KM / 2.0 + v_top * SAMPLE_S / 2000.0
-    knots = {k: _knots(trajectories[k], KNOT_KM) for k in flying}
-    points = {k: trajectories[k].at(knots[k]) for k in flying}
-    every = np.concatenate([points[k] for k in flying])
-    fixed_tracks = [sep_mod.track(m, SAMPLE_S) for m in fixed]
-    if fixed_tracks:
-        every = np.concatenate([every, *[t[:, 1:3] for t in fixed_tracks]])
-    lo, hi = every.min(axis=0) - radius, every.max(axis=0) + radius
-    shape = np.maximum(np.ceil((hi - lo) / radius).astype(np.int64), 1)
-    spans_s = [arrivals_s[k] - departures_s[k] for k in flying]
-    capacity = int(sum(s / SAMPLE_S + len(knots[k]) + 2 for k, s in zip(flying, spans_s,
-                                                                         strict=True)))
-    capacity += sum(len(t) for t in fixed_tracks) + 16
-    grid = ST.new_grid(lo[0], lo[1], radius, int(shape[0]), int(shape[1]), capacity)
-    owners = n + len(fixed)
-    for k, tr in enumerate(fixed_tracks):
-        ST.add_samples(*grid, tr, float(n + k))
-    starts = np.array([points[k][0] for k in flying])
-    ends = np.array([points[k][-1] for k in flying])
-
-    def slack(k: int) -> float:
-        return (arrivals_s[k] - departures_s[k]) - trajectories[k].length_km * 1000.0 / \
-            speed_ranges[k][1]
-
+    pts = np.concatenate([trajectories[k].sample(KNOT_KM) for k in flying])
+    ends = [(tr.at(0.0), tr.at(tr.length_km)) if tr is not None else (np.full(2, np.nan),) * 2
+            for tr in trajectories]
+    scheduler = Scheduler((*pts.min(axis=0), *pts.max(axis=0)),
+                          sample_capacity(trajectories, departures_s, arrivals_s), n, ends,
+                          separation_km, max(speed_ranges[k][1] for k in flying), fixed)
     failed = []
-    for k in sorted(flying, key=lambda k: (slack(k), k)):
-        if stop():
-            failed += [j for j in flying if tables[j] is None and j not in failed]
-            break
-        s_km, xy = knots[k], points[k]
-        skip = np.zeros((len(s_km), owners), dtype=np.bool_)
-        for q, j in enumerate(flying):
-            near_start = np.hypot(*(xy - starts[q]).T) < separation_km
-            near_end = np.hypot(*(xy - ends[q]).T) < separation_km
-            if j != k and np.allclose(starts[q], xy[0], atol=sep_mod.SHARED_TOL_KM):
-                skip[near_start, j] = True
-            if j != k and np.allclose(ends[q], xy[-1], atol=sep_mod.SHARED_TOL_KM):
-                skip[near_end, j] = True
-        vmin, vmax = speed_ranges[k]
-        steps = len(s_km) - 1
-        half = SAMPLE_S / 2.0 + KNOT_KM * 1000.0 / (2.0 * vmin)
-        # bounds eased a little, so that a UAV at a bound (rounding) still fits
-        times = ST.schedule(s_km, xy, np.full(steps, vmin * (1.0 - SPEED_RTOL / 10)),
-                            np.full(steps, vmax * (1.0 + SPEED_RTOL / 10)),
-                            float(departures_s[k]), float(arrivals_s[k]), *grid, radius, half,
-                            skip)
-        if len(times):
-            tables[k] = _compress(trajectories[k], s_km, times)
-            if not tables[k].fits(vmin, vmax):
-                tables[k] = None
-        if tables[k] is None:
+    for k in slack_order(trajectories, departures_s, arrivals_s, speed_ranges):
+        table = None if stop() else scheduler.timetable(k, trajectories[k], departures_s[k],
+                                                        arrivals_s[k], speed_ranges[k])
+        if table is None:
             failed.append(k)
-            tables[k] = Timetable.constant(trajectories[k].length_km, departures_s[k],
-                                           arrivals_s[k])
-        ST.add_samples(*grid, sep_mod.track(tables[k].motion(trajectories[k]), SAMPLE_S),
-                       float(k))
+            table = Timetable.constant(trajectories[k].length_km, departures_s[k],
+                                       arrivals_s[k])
+        tables[k] = table
+        scheduler.add(k, table.motion(trajectories[k]))
     return tables, failed
