@@ -34,13 +34,15 @@ def _fail(message: str) -> None:
 
 
 def _guard(fn):
-    """Turn the project's own validation errors into one line and exit status 2."""
+    """Turn the project's own validation errors into one line and exit status 2; say when
+    kernels compile (unless ``--quiet``)."""
     import functools
 
     @functools.wraps(fn)
     def wrapper(*args, **kwargs):
         try:
-            return fn(*args, **kwargs)
+            with _compile_notice(kwargs.get("quiet", False)):
+                return fn(*args, **kwargs)
         except (ScenarioError, UsageError) as e:
             _fail(str(e))
         except OSError as e:  # an output folder that cannot be written, a full disk
@@ -50,14 +52,38 @@ def _guard(fn):
     return wrapper
 
 
+@contextlib.contextmanager
+def _compile_notice(quiet: bool):
+    """One line on stderr when numba first compiles a kernel in the block: a first run,
+    whose cache is empty (or stale after an upgrade). Nothing on a warm run."""
+    if quiet:
+        yield
+        return
+    from numba.core import event
+
+    class Notice(event.Listener):
+        said = False
+
+        def on_start(self, ev):  # under numba's compiler lock: one thread at a time
+            if not self.said:
+                self.said = True
+                err.print("compiling kernels, first run only ...")
+
+        def on_end(self, ev):
+            pass
+
+    with event.install_listener("numba:compile", Notice()):
+        yield
+
+
 def _set_threads(threads: int | None) -> None:
     if threads is not None:
         import numba
 
-        if not 1 <= threads <= numba.config.NUMBA_NUM_THREADS:
-            raise UsageError(
-                f"--threads: {threads} is outside 1..{numba.config.NUMBA_NUM_THREADS}"
-            )
+        most = numba.config.NUMBA_NUM_THREADS
+        if not 1 <= threads <= most:
+            raise UsageError(f"--threads: {threads} is outside 1..{most} (the CPUs this "
+                             "process may use, or NUMBA_NUM_THREADS)")
         numba.set_num_threads(threads)
 
 
@@ -138,7 +164,8 @@ Algorithm = Annotated[
     typer.Option("--algorithm", "-a", help="aco, exact, prioritized or ant-system."),
 ]
 Seed = Annotated[int | None, typer.Option("--seed", help="Random seed (default: the scenario's).")]
-Threads = Annotated[int | None, typer.Option("--threads", help="Threads for the colonies.")]
+Threads = Annotated[int | None, typer.Option(
+    "--threads", help="numba threads (default: as many as CPUs this process may use).")]
 Force = Annotated[bool, typer.Option("--force", help="Replace an existing output file.")]
 TimeLimit = Annotated[
     float | None, typer.Option("--time-limit", help="Planning deadline in seconds.")
