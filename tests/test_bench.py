@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import random
@@ -59,22 +60,65 @@ def test_bench_paper_suite_writes_sane_rows(tmp_path, no_peer):
     assert len(targets) == 4
 
 
-def test_threads_suite_times_each_scenario_on_both_counts(monkeypatch):
-    """Every scenario gets its fastest colony solve per thread count and the same plan
-    whatever the count; exact runs alongside as the cost bound."""
+def test_threads_suite_times_each_scenario_on_both_counts_idle_and_loaded(monkeypatch):
+    """Every scenario gets a colony solve and a plan per thread count and condition, the
+    same plan whatever the count; exact runs alongside as the cost bound; the loaded
+    runs' background process is gone afterwards."""
     if numba.config.NUMBA_NUM_THREADS < 2:
         pytest.skip("numba has one thread here")
     monkeypatch.setattr(bench, "SOLVE_ROUNDS", 2)
+    monkeypatch.setattr(bench, "PLAN_ROUNDS", 1)
+    loads = []
+    real_load = bench.cpu_load
+
+    @contextlib.contextmanager
+    def watched_load():
+        with real_load() as proc:
+            loads.append(proc)
+            yield proc
+
+    monkeypatch.setattr(bench, "cpu_load", watched_load)
     items = bench._suite_scenarios("crowded", 2)
     runs, notes = {}, []
     bench._threads_suite([("t", items)], runs, notes, lambda: None)
-    one, two = runs[("t", bench._thread_label(1))], runs[("t", bench._thread_label(2))]
-    assert len(one) == len(two) == len(runs[("t", "exact")]) == 2
-    for a, b in zip(one, two, strict=True):
-        assert (a.threads, b.threads) == (1, 2)
-        assert 0 < a.solve_s < math.inf and 0 < b.solve_s < math.inf
-        assert (a.scenario, a.seed, a.cost, a.eta_s) == (b.scenario, b.seed, b.cost, b.eta_s)
-    assert [r.seed for r in one] == [seed for _, seed in items]
+    assert len(loads) == 1 and loads[0].returncode is not None
+    first = runs[("t", bench._thread_label(1, "idle"))]
+    for condition in bench.CONDITIONS:
+        one = runs[("t", bench._thread_label(1, condition))]
+        two = runs[("t", bench._thread_label(2, condition))]
+        assert len(one) == len(two) == len(runs[("t", "exact")]) == 2
+        for a, b, c in zip(one, two, first, strict=True):
+            assert (a.threads, b.threads) == (1, 2)
+            assert 0 < a.solve_s < math.inf and 0 < b.solve_s < math.inf
+            assert (a.scenario, a.seed, a.cost, a.eta_s) == (b.scenario, b.seed, b.cost,
+                                                              b.eta_s)
+            assert (a.cost, a.eta_s) == (c.cost, c.eta_s)
+        assert [r.seed for r in one] == [seed for _, seed in items]
+
+
+def _timed(plan_s, solve_s):
+    return bench.Run("s", 1, plan_s, 1.0, 0, 0, 1.0, 0, 1, solve_s=solve_s, load_1min=0.5)
+
+
+@pytest.mark.parametrize(("idle_two", "loaded_two", "verdicts"), [
+    ((0.5, 0.05), (1.2, 0.1), [True, True, None, True]),  # 2.0x, 2.0x; 1.2 loaded
+    ((0.8, 0.07), (1.3, 0.2), [False, False, None, False]),  # 1.25x, 1.43x; 1.3 loaded
+])
+def test_threads_verdicts(idle_two, loaded_two, verdicts):
+    """Idle: the colonies' speed-up >= 1.6x and the whole plan's >= 1.4x on the 20-UAV
+    map; loaded: the plan on 2 threads at most 1.25 times as long as on 1."""
+    suite = bench.THREADS_LARGE
+    runs = {(suite, bench._thread_label(1, "idle")): [_timed(1.0, 0.1)],
+            (suite, bench._thread_label(2, "idle")): [_timed(*idle_two)],
+            (suite, bench._thread_label(1, "loaded")): [_timed(1.0, 0.1)],
+            (suite, bench._thread_label(2, "loaded")): [_timed(*loaded_two)]}
+    targets = bench._thread_targets(runs, suite)
+    assert [t.met for t in targets] == verdicts
+    assert targets[0].text.startswith(f"{suite}, idle: AntColonies.solve speed-up")
+    assert targets[3].text.startswith(f"{suite}, loaded: whole plan time 2 threads / 1")
+    # on the crowded scenarios the whole plan's speed-up is measured, not a target
+    runs = {(bench.THREADS_CROWDED, label): rs for (_, label), rs in runs.items()}
+    assert bench._thread_targets(runs, bench.THREADS_CROWDED)[1].met is None
 
 
 def test_bench_rows_of_each_planner_share_scenarios_and_seeds(no_peer):

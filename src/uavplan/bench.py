@@ -44,11 +44,13 @@ straight lines cross. ``large``: 20 UAVs on a 201 x 201 mesh and 50 on 301 x 301
 random suite; only the default planner, prioritized and exact (the Eq. 9 heuristic has no
 sense of the target and its ants die out on such meshes); each run in a fresh process,
 whose peak RSS (interpreter and numba included) is reported. ``threads``: the default
-planner on 5 crowded scenarios, and on one map of 20 UAVs on a 201 x 201 mesh, with 1 and
-2 numba threads, timing the colonies alone (:meth:`uavplan.aco.AntColonies.solve`) and
-the whole plan: the colonies in 15 rounds that each solve every scenario on 1 and then 2
-threads, the whole plan 3 times; the fastest of each. The machine's load average is kept
-with every run (``load_1min_max``): other work on the cores makes threads look slower.
+planner on the paper's scenario (seeds 1..5), 5 crowded scenarios and one map of 20 UAVs
+on a 201 x 201 mesh, with 1 and 2 numba threads, timing the colonies alone
+(:meth:`uavplan.aco.AntColonies.solve`) and the whole plan, twice: idle (the machine as
+it is; the fastest of 15 solves and of 5 plans) and loaded (one CPU-bound background
+process that the suite starts and ends; the median ones). Each round times every
+scenario on 1 and then 2 threads. The machine's load average is kept with every run
+(``load_1min_max``): other work on the cores makes threads look slower.
 
 Rows
 ----
@@ -60,11 +62,14 @@ the runs with an ETA and a path for every UAV, and ``eta_s`` their median ETA.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 import random
 import resource
 import statistics
+import subprocess
+import sys
 import time
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
@@ -117,19 +122,28 @@ PLANNERS = {
     "exact": {"algorithm": "exact"},
 }
 LARGE_PLANNERS = (DEFAULT, "prioritized", "exact")
-THREADS_CROWDED = "threads"
+THREADS_PAPER = "threads paper"
+THREADS_CROWDED = "threads crowded"
 #: (UAVs, mesh nodes per side) of the threads suite's one larger map.
 THREADS_LARGE_CASE = (20, 201)
 THREADS_LARGE = "threads 20 UAVs 201x201"
+THREADS_SUITES = (THREADS_PAPER, THREADS_CROWDED, THREADS_LARGE)
 PEER = "aco-routing (no turn rule)"
 
 #: Targets of the issue.
 PAPER_RATIO_MAX = 1.02
 LARGE_TIME_MAX_S = 10.0
 LARGE_RSS_MAX_MB = 2048.0
-SPEEDUP_MIN = 1.6
-#: Timed colony solves per scenario and thread count in the threads suite.
+#: Least speed-ups 1 -> 2 threads, idle, of the threads suite: (group, what timed) -> x.
+SPEEDUP_TARGETS = {(THREADS_CROWDED, "AntColonies.solve"): 1.6,
+                   (THREADS_LARGE, "AntColonies.solve"): 1.6,
+                   (THREADS_LARGE, "whole plan"): 1.4}
+#: The most time a plan may take on 2 threads over 1 while the machine is loaded.
+LOADED_RATIO_MAX = 1.25
+#: Timed colony solves, and whole plans, per scenario, thread count and condition in the
+#: threads suite.
 SOLVE_ROUNDS = 15
+PLAN_ROUNDS = 5
 
 
 @dataclass(frozen=True)
@@ -391,17 +405,56 @@ def _solve_inputs(scenario: Scenario, mesh: Mesh):
     return starts, heads, targets, ctg, slot.astype(np.int64)
 
 
-def _thread_label(n: int) -> str:
-    return f"{DEFAULT}, {n} thread{'s' if n > 1 else ''}"
+#: A busy loop that ends itself after ``sys.argv[1]`` seconds; it says "go" once running.
+_BUSY_LOOP = """\
+import sys, time
+end = time.monotonic() + float(sys.argv[1])
+print("go", flush=True)
+while time.monotonic() < end:
+    sum(range(10_000))
+"""
+#: The longest a loaded block's background process may run, should it outlive its block.
+LOAD_LIMIT_S = 600.0
+
+
+@contextlib.contextmanager
+def cpu_load(limit_s: float = LOAD_LIMIT_S):
+    """Run the block with one CPU-bound process in the background (the "loaded" runs).
+
+    The process is running when the block starts and is ended when it exits, by an
+    exception or Ctrl-C too; should this process die first, it ends itself after
+    ``limit_s`` seconds. Yields its :class:`subprocess.Popen`.
+    """
+    proc = subprocess.Popen([sys.executable, "-c", _BUSY_LOOP, str(limit_s)],
+                            stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
+                            stderr=subprocess.DEVNULL)
+    try:
+        proc.stdout.readline()
+        yield proc
+    finally:
+        proc.kill()
+        proc.wait()
+        proc.stdout.close()
+
+
+CONDITIONS = ("idle", "loaded")
+
+
+def _thread_label(n: int, condition: str = "idle") -> str:
+    return f"{DEFAULT}, {n} thread{'s' if n > 1 else ''}, {condition}"
 
 
 def _threads_suite(groups, runs, notes, tick) -> None:
-    """Each (suite, items) group with 1 and 2 numba threads; exact alongside.
+    """Each (suite, items) group with 1 and 2 numba threads, idle and loaded; exact
+    alongside (idle).
 
-    A suite's colony solves are timed in :data:`SOLVE_ROUNDS` rounds, each solving every
-    scenario on 1 and then 2 threads, and a scenario keeps the fastest solve of each
-    count: both counts run through the same spells of the machine, spread over the whole
-    suite. A scenario's whole plan is timed best of 3.
+    Idle is the machine as it is; loaded runs with one CPU-bound background process
+    (:func:`cpu_load`). In each condition a suite's colony solves are timed in
+    :data:`SOLVE_ROUNDS` rounds and its whole plans in :data:`PLAN_ROUNDS`, each round
+    timing every scenario on 1 and then 2 threads, so that both counts meet the same
+    spells of the machine. A scenario keeps, per count, the fastest solve and plan when
+    idle (what the code can do, other developers' work filtered out) and the median
+    ones when loaded (what a user meets).
     """
     available = numba.config.NUMBA_NUM_THREADS
     counts = (1, 2) if available >= 2 else (1,)
@@ -409,32 +462,48 @@ def _threads_suite(groups, runs, notes, tick) -> None:
         notes.append(f"threads: numba has {available} thread(s); no speed-up to measure")
     before = numba.get_num_threads()
     try:
+        for condition in CONDITIONS:
+            with cpu_load() if condition == "loaded" else contextlib.nullcontext():
+                for suite, items in groups:
+                    _time_threads(suite, items, counts, condition, runs, tick)
+        numba.set_num_threads(before)
         for suite, items in groups:
-            for n in counts:
-                runs[(suite, _thread_label(n))] = []
             runs[(suite, "exact")] = []
-            solvers = [_colony_solver(sc, seed) for sc, seed in items]
-            best_solve = [dict.fromkeys(counts, math.inf) for _ in items]
-            for r in range(SOLVE_ROUNDS + 1):  # round 0 warms up
-                for n in counts:
-                    numba.set_num_threads(n)
-                    for best, solve in zip(best_solve, solvers, strict=True):
-                        t = solve()
-                        if r:
-                            best[n] = min(best[n], t)
-            for (sc, seed), best in zip(items, best_solve, strict=True):
-                for n in counts:
-                    numba.set_num_threads(n)
-                    plans = [plan_team(sc, seed=seed) for _ in range(4)][1:]
-                    fastest = min(plans, key=lambda q: q.plan_s)
-                    runs[(suite, _thread_label(n))].append(
-                        _run_of(fastest, sc, solve_s=best[n]))
-                    tick()
-                numba.set_num_threads(before)
+            for sc, seed in items:
                 exact = with_planner(sc, **PLANNERS["exact"])
                 runs[(suite, "exact")].append(_run_of(plan_team(exact, seed=seed), exact))
     finally:
         numba.set_num_threads(before)
+
+
+def _time_threads(suite, items, counts, condition, runs, tick) -> None:
+    """One suite's colony solves and plans on each thread count, in rounds (see
+    :func:`_threads_suite`)."""
+    solvers = [_colony_solver(sc, seed) for sc, seed in items]
+    solves = [{n: [] for n in counts} for _ in items]
+    plans = [{n: [] for n in counts} for _ in items]
+    for r in range(max(SOLVE_ROUNDS, PLAN_ROUNDS) + 1):  # round 0 warms up
+        for n in counts:
+            numba.set_num_threads(n)
+            for k, (sc, seed) in enumerate(items):
+                if r <= SOLVE_ROUNDS:
+                    solves[k][n].append(solvers[k]())
+                if r <= PLAN_ROUNDS:
+                    plans[k][n].append(plan_team(sc, seed=seed))
+    fastest = condition == "idle"
+    for n in counts:
+        numba.set_num_threads(n)  # the count _run_of records
+        rs = runs[(suite, _thread_label(n, condition))] = []
+        for (sc, _), solve, plan in zip(items, solves, plans, strict=True):
+            chosen = _pick(plan[n][1:], fastest, key=lambda q: q.plan_s)
+            rs.append(_run_of(chosen, sc, solve_s=_pick(solve[n][1:], fastest)))
+            tick()
+
+
+def _pick(xs, fastest: bool, key=None):
+    """The smallest of ``xs`` (by ``key``), or the median (the lower one of an even count)."""
+    xs = sorted(xs, key=key)
+    return xs[0] if fastest else xs[(len(xs) - 1) // 2]
 
 
 def _colony_solver(sc: Scenario, seed: int):
@@ -550,22 +619,42 @@ def _targets(runs: dict, rows: list[dict]) -> list[Target]:
         else:
             out.append(Target(True, f"{suite}: default finished in {t:.2f} s, peak RSS "
                                     f"{rss:.0f} MiB"))
-    for suite in (THREADS_CROWDED, THREADS_LARGE):
-        one, two = runs.get((suite, _thread_label(1))), runs.get((suite, _thread_label(2)))
-        if one and two:
-            load = max(r.load_1min for r in one + two)
-            for label, get in (("AntColonies.solve", lambda r: r.solve_s),
-                               ("whole plan", lambda r: r.plan_s)):
-                a, b = sum(map(get, one)), sum(map(get, two))
-                text = (f"{suite}: {label} speed-up 1 -> 2 threads {a / b:.2f}x over "
-                        f"{len(one)} scenario(s), {a:.3f} s -> {b:.3f} s, load average up "
-                        f"to {load:.1f}")
-                if label == "whole plan":  # measured, not a target
-                    out.append(Target(None, text))
-                else:
-                    out.append(Target(a / b >= SPEEDUP_MIN, f"{text}; target >= {SPEEDUP_MIN}x"))
-        elif one:
-            out.append(Target(False, f"{suite}: only one numba thread; speed-up not measured"))
+    for suite in THREADS_SUITES:
+        out += _thread_targets(runs, suite)
+    return out
+
+
+def _thread_targets(runs: dict, suite: str) -> list[Target]:
+    """The threads suite's verdicts on one group of scenarios: speed-ups idle (targets in
+    :data:`SPEEDUP_TARGETS`, the others measured), time on 2 threads over 1 loaded (the
+    whole plan's at most :data:`LOADED_RATIO_MAX`, the colonies' measured)."""
+    out = []
+    for condition in CONDITIONS:
+        one, two = (runs.get((suite, _thread_label(n, condition))) for n in (1, 2))
+        if not one:
+            continue
+        if not two:
+            out.append(Target(False, f"{suite}, {condition}: only one numba thread; not "
+                                     "measured"))
+            continue
+        tail = (f"over {len(one)} scenario(s), load average up to "
+                f"{max(r.load_1min for r in one + two):.1f}")
+        for label, get in (("AntColonies.solve", lambda r: r.solve_s),
+                           ("whole plan", lambda r: r.plan_s)):
+            a, b = sum(map(get, one)), sum(map(get, two))
+            if condition == "idle":
+                text = (f"{suite}, idle: {label} speed-up 1 -> 2 threads {a / b:.2f}x, "
+                        f"{a:.3f} s -> {b:.3f} s {tail}")
+                least = SPEEDUP_TARGETS.get((suite, label))
+                out.append(Target(None, text) if least is None else
+                           Target(a / b >= least, f"{text}; target >= {least}x"))
+                continue
+            worst = max(get(y) / get(x) for x, y in zip(one, two, strict=True))
+            text = (f"{suite}, loaded: {label} time 2 threads / 1 thread {b / a:.2f} "
+                    f"({a:.3f} s -> {b:.3f} s, worst scenario {worst:.2f}) {tail}")
+            out.append(Target(b / a <= LOADED_RATIO_MAX, f"{text}; target <= "
+                                                         f"{LOADED_RATIO_MAX}")
+                       if label == "whole plan" else Target(None, text))
     return out
 
 
@@ -610,8 +699,8 @@ def run_bench(
     per_run = len(PLANNERS) + (aco_class is not None)
     total = sum(
         counts[s] * (per_run if s in ("paper", "random", "crowded") else
-                     len(cases) * len(LARGE_PLANNERS) if s == "large" else 2)
-        + (2 if s == "threads" else 0)
+                     len(cases) * len(LARGE_PLANNERS) if s == "large" else 8)
+        + (4 if s == "threads" else 0)
         for s in chosen
     )
     done = [0]
@@ -628,11 +717,12 @@ def run_bench(
         elif s == "large":
             _large_suite(cases, counts[s], runs, result.notes, tick)
         else:
-            groups = [(THREADS_CROWDED, _suite_scenarios("crowded", counts[s])),
+            groups = [(THREADS_PAPER, _suite_scenarios("paper", counts[s])),
+                      (THREADS_CROWDED, _suite_scenarios("crowded", counts[s])),
                       (THREADS_LARGE, [(large_scenario(1, *THREADS_LARGE_CASE), 1)])]
             _threads_suite(groups, runs, result.notes, tick)
     for (suite, planner), rs in runs.items():
-        if planner == "exact" and suite in (THREADS_CROWDED, THREADS_LARGE):
+        if planner == "exact" and suite in THREADS_SUITES:
             continue
         result.rows.append(_row(suite, planner, rs, _bounds(runs, suite)))
     result.targets = _targets(runs, result.rows)
