@@ -6,11 +6,12 @@ Two settings, each made only where the user's environment does not make it alrea
   here) busy-waits about 300,000 spins (a few ms) at every barrier and between kernels
   by default: on a machine whose other cores are busy the waiting thread keeps a core
   the working one needs, and a plan took 40 times as long on 2 threads as on one.
-  uavplan sets ``OMP_WAIT_POLICY=PASSIVE`` (every OpenMP runtime then sleeps at once)
-  and ``GOMP_SPINCOUNT`` to :data:`GOMP_SPINS` (GNU OpenMP spins that long first, not
-  when it has more threads than CPUs, so consecutive parallel sections of a kernel do
-  not each pay a wake-up). Any of ``OMP_WAIT_POLICY``, ``GOMP_SPINCOUNT`` or
-  ``KMP_BLOCKTIME`` set by the user keeps all three as the user has them.
+  uavplan sets ``OMP_WAIT_POLICY=PASSIVE`` (a waiting thread sleeps) and
+  ``GOMP_SPINCOUNT`` to :data:`GOMP_SPINS` (GNU OpenMP spins that many pauses first,
+  none when it has more threads than CPUs, so that parallel sections in quick
+  succession do not each pay a thread's wake-up; other OpenMP runtimes sleep at once).
+  Any of ``OMP_WAIT_POLICY``, ``GOMP_SPINCOUNT`` or ``KMP_BLOCKTIME`` set by the user
+  keeps all three as the user has them.
 - **As many threads as CPUs the process may use**: its affinity mask, bounded by a
   cgroup CPU quota (rounded up), as ``NUMBA_NUM_THREADS`` unless the user set it.
 
@@ -36,9 +37,10 @@ from pathlib import Path
 __all__ = ["GOMP_SPINS", "MARK", "RuntimeSetup", "configure", "cgroup_cpu_limit",
            "usable_cpus"]
 
-#: GNU OpenMP's spins before a waiting thread sleeps; a spin is one ``pause``, 10-50 ns on
-#: x86 cores, so about 30-150 us.
-GOMP_SPINS = 3000
+#: GNU OpenMP's spins before a waiting thread sleeps (a spin is one ``pause``: some
+#: microseconds in all). Longer spins kept more of the idle speed-up of short parallel
+#: sections and cost more next to other work (``benchmarks/bench_threading.py``).
+GOMP_SPINS = 1000
 #: Variables that say how waiting OpenMP threads behave; one set by the user keeps all.
 WAIT_VARS = ("OMP_WAIT_POLICY", "GOMP_SPINCOUNT", "KMP_BLOCKTIME")
 #: The variable listing, as ``NAME=VALUE`` words, the settings uavplan made itself.
