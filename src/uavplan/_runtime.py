@@ -137,10 +137,10 @@ def _numba_state() -> str:
     return "started" if getattr(parallel, "_is_initialized", False) else "imported"
 
 
-def configure(environ=None) -> RuntimeSetup:
-    """Make uavplan's threading settings in ``environ`` (``os.environ``) where the user
-    has not made them; see the module's docstring."""
-    env = os.environ if environ is None else environ
+def configure() -> RuntimeSetup:
+    """Make uavplan's threading settings in ``os.environ`` where the user has not made
+    them; see the module's docstring."""
+    env = os.environ
     inherited = dict(w.split("=", 1) for w in env.get(MARK, "").split() if "=" in w)
 
     def users(name: str) -> bool:
@@ -153,13 +153,14 @@ def configure(environ=None) -> RuntimeSetup:
     if not users("NUMBA_NUM_THREADS"):
         wanted["NUMBA_NUM_THREADS"] = str(cpus)
     kept = {v: env[v] for v in (*WAIT_VARS, "NUMBA_NUM_THREADS") if users(v)}
-    state = _numba_state() if environ is None else "no"
+    state = _numba_state()
     if state == "started":
-        warnings.warn(
-            "numba's threads were started before uavplan was imported, so uavplan's thread "
-            "settings (" + " ".join(f"{k}={v}" for k, v in wanted.items()) + ") do not "
-            "apply: import uavplan first, or set them in the environment",
-            RuntimeWarning, stacklevel=3)
+        if wanted:
+            warnings.warn(
+                "numba's threads were started before uavplan was imported, so uavplan's "
+                "thread settings (" + " ".join(f"{k}={v}" for k, v in wanted.items()) +
+                ") do not apply: import uavplan first, or set them in the environment",
+                RuntimeWarning, stacklevel=3)
         return RuntimeSetup(cpus, {}, kept, state)
     for name in inherited:  # a parent's settings this process does not make again
         if name not in wanted and not users(name):
