@@ -7,9 +7,9 @@ The user's own ``NUMBA_NUM_THREADS``, ``OMP_WAIT_POLICY``, ``GOMP_SPINCOUNT`` or
 ``KMP_BLOCKTIME`` win. :data:`RUNTIME` says what was found and done.
 """
 
-from ._runtime import RuntimeSetup, configure
+from . import _runtime
 
 __version__ = "0.1.0"
 
-#: What the runtime set-up at import found and did.
-RUNTIME: RuntimeSetup = configure()
+#: What the runtime set-up at import found and did (:class:`uavplan._runtime.RuntimeSetup`).
+RUNTIME: _runtime.RuntimeSetup = _runtime.configure()

@@ -440,7 +440,7 @@ def cpu_load(limit_s: float = LOAD_LIMIT_S):
 CONDITIONS = ("idle", "loaded")
 
 
-def _thread_label(n: int, condition: str = "idle") -> str:
+def _thread_label(n: int, condition: str) -> str:
     return f"{DEFAULT}, {n} thread{'s' if n > 1 else ''}, {condition}"
 
 
