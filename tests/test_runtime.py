@@ -66,12 +66,18 @@ def test_the_users_own_settings_win():
 #: CPU seconds the process spends in 100 pauses of 5 ms, each after a parallel kernel.
 _IDLE_CPU = """
 import json, time, numpy as np, uavplan
-from uavplan.aco import _kernels as K
-te, tp = np.empty((4, 1000, 8), np.float32), np.empty((4, 1000), np.float32)
-K.fill(te, tp, 1.0)
+from numba import njit, prange
+
+@njit(parallel=True)
+def fill(a):
+    for i in prange(a.shape[0]):
+        a[i] = 1.0
+
+a = np.empty(32_000, np.float32)
+fill(a)
 cpu_s = 0.0
 for _ in range(100):
-    K.fill(te, tp, 1.0)
+    fill(a)
     t = time.process_time()
     time.sleep(0.005)
     cpu_s += time.process_time() - t

@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import naive
+import numba
 import numpy as np
 import pytest
 
 from uavplan import _search as S
+from uavplan.aco.colony import cost_to_go_tables
 from uavplan.mesh import Mesh, allowed_turn
 from uavplan.threats import ThreatDisc
 
@@ -63,9 +65,24 @@ def test_node_cost_to_go_matches_twin(mesh):
     blocked[[8, 9, 15, 22]] = True
     targets = np.array([0, 17, mesh.n_nodes - 1], dtype=np.int64)
     for mask in (np.zeros_like(blocked), blocked):
-        many = S.node_cost_to_go_many(mesh.neighbor, mesh.cost, targets, mask)
-        for k, target in enumerate(targets):
+        for target in targets:
             got = S.node_cost_to_go(mesh.neighbor, mesh.cost, target, mask)
             want = naive.node_cost_to_go(mesh.neighbor, mesh.cost, target, mask)
             assert np.array_equal(got, want)
-            assert np.array_equal(many[k], got.astype(np.float32))  # the parallel batch
+
+
+@pytest.mark.parametrize("threads", [1, 2])
+def test_cost_to_go_tables_on_threads_are_the_searches_alone(paper_mesh, threads):
+    """The colonies' heuristic tables, built on numba's threads, row by row equal the
+    search towards each target on one thread, whatever the thread count."""
+    targets = np.array([4000, 17, 4000, 2500], dtype=np.int64)
+    before = numba.get_num_threads()
+    numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
+    try:
+        ctg, slot = cost_to_go_tables(paper_mesh, targets)
+    finally:
+        numba.set_num_threads(before)
+    blocked = np.zeros(paper_mesh.n_nodes, dtype=np.bool_)
+    for c, target in enumerate(targets):
+        want = S.node_cost_to_go(paper_mesh.neighbor, paper_mesh.cost, target, blocked)
+        assert np.array_equal(ctg[slot[c], :, 3], want.astype(np.float32))

@@ -13,13 +13,27 @@ largest heading change in 45-degree steps. Each kernel has a slow twin in
 
 from __future__ import annotations
 
+from collections.abc import Callable, Sequence
+from concurrent.futures import ThreadPoolExecutor
+
+import numba
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 from .mesh import allowed_turn
 
-__all__ = ["cost_to_go", "node_cost_to_go", "node_cost_to_go_many", "can_reach", "astar_path",
-           "simple_bnb"]
+__all__ = ["cost_to_go", "node_cost_to_go", "can_reach", "astar_path", "simple_bnb",
+           "on_threads"]
+
+
+def on_threads(search: Callable, jobs: Sequence) -> list:
+    """``[search(job) for job in jobs]``, on as many threads as numba uses (the searches'
+    kernels release the GIL); the results do not depend on the thread count."""
+    n = min(len(jobs), numba.get_num_threads())
+    if n <= 1:
+        return [search(job) for job in jobs]
+    with ThreadPoolExecutor(n) as pool:
+        return list(pool.map(search, jobs))
 
 
 @njit(cache=True)
@@ -140,7 +154,7 @@ def cost_to_go(neighbor, cost, target, turn, blocked):
     return _reverse_search(neighbor, cost, 1, 1.0, 0.0, -1, -1, target, turn, blocked)[0]
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def node_cost_to_go(neighbor, cost, target, blocked):
     """Reverse Dijkstra over nodes alone (no turning rule): a lower bound of :func:`cost_to_go`."""
     n = neighbor.shape[0]
@@ -167,15 +181,6 @@ def node_cost_to_go(neighbor, cost, target, blocked):
                 h[u] = gu
                 size = _heap_push(keys, items, size, gu, u)
     return h
-
-
-@njit(cache=True, parallel=True)
-def node_cost_to_go_many(neighbor, cost, targets, blocked):
-    """:func:`node_cost_to_go` towards each of ``targets`` (in parallel), float32 ``(T, n)``."""
-    out = np.empty((targets.shape[0], neighbor.shape[0]), dtype=np.float32)
-    for k in prange(targets.shape[0]):
-        out[k] = node_cost_to_go(neighbor, cost, targets[k], blocked).astype(np.float32)
-    return out
 
 
 @njit(cache=True, nogil=True)

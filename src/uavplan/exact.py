@@ -9,10 +9,6 @@ revisits, within :data:`BNB_BUDGET` expansions.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
-from concurrent.futures import ThreadPoolExecutor
-
-import numba
 import numpy as np
 
 from . import _search as S
@@ -50,19 +46,9 @@ def optimal_path(mesh, start, heading, target, turn, blocked=None) -> np.ndarray
                        blocked, BNB_BUDGET)
 
 
-def _on_threads(search: Callable, jobs: Sequence) -> list:
-    """``[search(job) for job in jobs]``, on as many threads as numba uses (the searches'
-    kernels release the GIL); the results do not depend on the thread count."""
-    n = min(len(jobs), numba.get_num_threads())
-    if n <= 1:
-        return [search(job) for job in jobs]
-    with ThreadPoolExecutor(n) as pool:
-        return list(pool.map(search, jobs))
-
-
 def optimal_paths(mesh, starts, heads, targets, turn) -> list[np.ndarray]:
     """:func:`optimal_path` of each UAV alone (the ``exact`` planner), in parallel."""
-    return _on_threads(lambda job: optimal_path(mesh, *job, turn),
+    return S.on_threads(lambda job: optimal_path(mesh, *job, turn),
                        list(zip(starts, heads, targets, strict=True)))
 
 
@@ -115,7 +101,7 @@ def prioritized_orders(mesh, starts, heads, targets, turn, orders,
             return None
         return prioritized(mesh, starts, heads, targets, turn, list(by))
 
-    found = dict(zip(distinct, _on_threads(plan, distinct), strict=True))
+    found = dict(zip(distinct, S.on_threads(plan, distinct), strict=True))
     return [found[k] for k in keys]
 
 

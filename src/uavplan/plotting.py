@@ -517,6 +517,37 @@ class _Replay:
                            for uid, c in m.colors.items()], loc="lower right", fontsize=8)
         self.end_s = max((float(tr[-1, 0]) for tr in self.tracks.values() if len(tr)),
                          default=1.0)
+        self._background = None
+
+    def blit(self) -> None:
+        """Draw frames by blitting: the static figure is drawn once, and each frame only
+        draws, over a copy of it, what moves or changes (and what lies above that)."""
+        ax = self.ax
+        moving = [a for t0, patch, text in self.threats for a in (patch, text) if a is not None]
+        moving += [line for _, _, line in self.paths]
+        moving += [*self.trails.values(), *self.marks.values(), self.clock, self.news]
+        top = min(a.get_zorder() for a in moving)
+        above = [a for a in [*ax.lines, *ax.texts, *ax.patches]
+                 if a.get_zorder() > top and a not in moving]
+        if ax.get_legend() is not None:
+            above.append(ax.get_legend())
+        self._blitted = sorted(moving + above, key=lambda a: a.get_zorder())
+        for a in self._blitted:
+            a.set_animated(True)
+
+    def rgb(self) -> np.ndarray:
+        """The current frame's pixels."""
+        canvas = self.fig.canvas
+        if getattr(self, "_blitted", None) is None:
+            canvas.draw()
+        else:
+            if self._background is None:
+                canvas.draw()
+                self._background = canvas.copy_from_bbox(self.fig.bbox)
+            canvas.restore_region(self._background)
+            for a in self._blitted:
+                self.ax.draw_artist(a)
+        return np.ascontiguousarray(np.asarray(canvas.buffer_rgba())[..., :3])
 
     def show(self, t: float) -> None:
         data = self.m.data
@@ -558,16 +589,14 @@ class _Replay:
 
 
 class _GifSink:
-    def __init__(self, fig: Figure, fps: int):
-        self.fig, self.fps, self.frames = fig, fps, []
+    def __init__(self, replay: _Replay, fps: int):
+        self.replay, self.fps, self.frames = replay, fps, []
+        replay.blit()
 
     def add(self) -> None:
         from PIL import Image
 
-        canvas = self.fig.canvas
-        canvas.draw()
-        rgb = np.asarray(canvas.buffer_rgba())[..., :3]
-        self.frames.append(Image.fromarray(np.ascontiguousarray(rgb)))
+        self.frames.append(Image.fromarray(self.replay.rgb()))
 
     def save(self, path: str) -> None:
         from PIL import Image
@@ -633,7 +662,7 @@ def animate(
     fd, tmp = create_beside(path, suffix)
     os.close(fd)
     try:
-        sink = (_GifSink(replay.fig, fps) if suffix == ".gif"
+        sink = (_GifSink(replay, fps) if suffix == ".gif"
                 else _Mp4Sink(replay.fig, fps, tmp, dpi))
         for k, t in enumerate(np.linspace(0.0, replay.end_s, n)):
             replay.show(float(t))

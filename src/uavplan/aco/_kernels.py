@@ -389,21 +389,14 @@ def _keep_one(c, paths, lens, costs, cand_paths, cand_lens, cand_costs, a0, a1):
         while pos > 0 and cand_costs[c, pos - 1] > j:
             cand_costs[c, pos] = cand_costs[c, pos - 1]
             cand_lens[c, pos] = cand_lens[c, pos - 1]
-            cand_paths[c, pos] = cand_paths[c, pos - 1]
+            # element by element: a slice assignment compiles numba's shape checks
+            for i in range(cand_lens[c, pos]):
+                cand_paths[c, pos, i] = cand_paths[c, pos - 1, i]
             pos -= 1
         cand_costs[c, pos] = j
         cand_lens[c, pos] = n
-        cand_paths[c, pos, :n] = paths[c, a, :n]
-
-
-@njit(cache=True, parallel=True)
-def fill(tau_e, tau_p, value):
-    """Set every pheromone to ``value``, colonies in parallel (so are the first touches of
-    freshly allocated pages)."""
-    v = np.float32(value)
-    for c in prange(tau_e.shape[0]):
-        tau_e[c] = v
-        tau_p[c] = v
+        for i in range(n):
+            cand_paths[c, pos, i] = paths[c, a, i]
 
 
 @njit(cache=True, parallel=True)

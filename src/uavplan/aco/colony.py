@@ -50,11 +50,13 @@ def cost_to_go_tables(mesh, targets) -> tuple[np.ndarray, np.ndarray]:
     over nodes (turns ignored)."""
     uniq, slot = np.unique(np.asarray(targets, dtype=np.int64), return_inverse=True)
     blocked = np.zeros(mesh.n_nodes, dtype=np.bool_)
-    if len(uniq) * mesh.n_nodes >= PARALLEL_WORK and numba.get_num_threads() > 1:
-        h = S.node_cost_to_go_many(mesh.neighbor, mesh.cost, uniq, blocked)
-    else:
-        h = np.stack([S.node_cost_to_go(mesh.neighbor, mesh.cost, t, blocked)
-                      for t in uniq]).astype(np.float32)
+
+    def search(target):
+        return S.node_cost_to_go(mesh.neighbor, mesh.cost, target, blocked)
+
+    rows = (S.on_threads(search, list(uniq)) if len(uniq) * mesh.n_nodes >= PARALLEL_WORK
+            else [search(t) for t in uniq])
+    h = np.stack(rows).astype(np.float32)
     return np.broadcast_to(h[:, :, None], (*h.shape, 8)), slot.astype(np.int64)
 
 
@@ -159,7 +161,8 @@ class AntColonies:
             return te, tp
         new_te = np.empty((len(ids), n_nodes, 8), dtype=np.float32)
         new_tp = np.empty((len(ids), n_nodes), dtype=np.float32)
-        K.fill(new_te, new_tp, self.tau_max)
+        new_te.fill(self.tau_max)
+        new_tp.fill(self.tau_max)
         if te is not None and te.shape[1] == n_nodes:
             row = {key: k for k, key in enumerate(old)}
             for c, key in enumerate(ids):
