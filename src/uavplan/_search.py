@@ -151,7 +151,9 @@ def cost_to_go(neighbor, cost, target, turn, blocked):
     with ``blocked[u]`` set may not be entered (the target never counts as blocked).
     Revisits are not excluded; callers check the extracted path.
     """
-    return _reverse_search(neighbor, cost, 1, 1.0, 0.0, -1, -1, target, turn, blocked)[0]
+    # typed values, not literals: literals would compile _reverse_search a second time
+    one, free = np.int64(1), np.int64(-1)
+    return _reverse_search(neighbor, cost, one, 1.0, 0.0, free, free, target, turn, blocked)[0]
 
 
 @njit(cache=True, nogil=True)
@@ -164,7 +166,7 @@ def node_cost_to_go(neighbor, cost, target, blocked):
     keys = np.empty(cap)
     items = np.empty(cap, dtype=np.int64)
     h[target] = 0.0
-    size = _heap_push(keys, items, 0, 0.0, target)
+    size = _heap_push(keys, items, np.int64(0), 0.0, np.int64(target))  # typed: one signature
     while size > 0:
         size = _heap_pop(keys, items, size)
         g = keys[size]
@@ -179,7 +181,7 @@ def node_cost_to_go(neighbor, cost, target, blocked):
             gu = g + cost[u, b]
             if gu < h[u]:
                 h[u] = gu
-                size = _heap_push(keys, items, size, gu, u)
+                size = _heap_push(keys, items, size, gu, np.int64(u))
     return h
 
 

@@ -286,7 +286,7 @@ def timed_astar(neighbor, cost, step_km, nx, spacing, h, start, head, target, tu
     items = np.empty(cap, dtype=np.int64)
     root = n * 8  # the start, with its own heading
     g[root] = 0.0
-    size = _heap_push(keys, items, 0, h[start], root)
+    size = _heap_push(keys, items, np.int64(0), h[start], np.int64(root))
     sx, sy = (start % nx) * spacing, (start // nx) * spacing
     tx, ty = (target % nx) * spacing, (target // nx) * spacing
     e2 = exempt_km * exempt_km

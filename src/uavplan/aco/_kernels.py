@@ -430,8 +430,9 @@ def colony_iterations(graph, team, steer, pheromone, rules, walks, found, batch)
         it = it0 + i
         _reset_claims(claims, n_lanes, n_col * (a1 - a0))
         for lane in prange(n_lanes):
-            _walk_lane(lane, graph, team, steer, pheromone, seeds[i], walks, it * n_col * n_ant,
-                       a0, a1, claims)
+            # one lane type (prange's own may differ): one compiled _walk_lane
+            _walk_lane(np.int64(lane), graph, team, steer, pheromone, seeds[i], walks,
+                       it * n_col * n_ant, a0, a1, claims)
         for c in range(n_col):
             _keep_one(c, paths, lens, costs, cand_paths, cand_lens, cand_costs, a0, a1)
             for a in range(a0, a1):
