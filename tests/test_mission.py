@@ -251,3 +251,47 @@ def test_mission_without_replanning_flies_the_preplan(paper):
     pre = still.plans[0].plan
     for u in still.uavs:
         assert u.arrival_s == pytest.approx(pre.uav(u.id).arrival_s)
+
+
+_COMPILES_IN_REPLANS = """
+import json
+from numba.core import event
+import uavplan.mission as M
+from uavplan.scenario import builtin_scenario
+inside, seen = [False], []
+class Listener(event.Listener):
+    def on_start(self, ev):
+        f = getattr(ev.data.get("dispatcher"), "py_func", None)
+        if inside[0] and f is not None and f.__module__.startswith("uavplan"):
+            seen.append(f.__qualname__)
+    def on_end(self, ev):
+        pass
+event.register("numba:compile", Listener())
+replan = M._MissionRun.replan
+def timed(self, *args, **kwargs):
+    inside[0] = True
+    try:
+        return replan(self, *args, **kwargs)
+    finally:
+        inside[0] = False
+M._MissionRun.replan = timed
+mission = M.simulate(builtin_scenario("paper_three_uav"))
+print(json.dumps({"replans": mission.replans, "compiled": seen}))
+"""
+
+
+@pytest.mark.slow
+def test_replan_compute_times_never_include_compilation(tmp_path):
+    """With an empty numba cache (a first run), no kernel compiles while a replan's clock
+    runs: the mission warms what replans need before it starts."""
+    import json
+    import os
+    import subprocess
+    import sys
+
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cache"))
+    done = subprocess.run([sys.executable, "-c", _COMPILES_IN_REPLANS], env=env,
+                          capture_output=True, text=True, timeout=600, check=True)
+    got = json.loads(done.stdout.strip().splitlines()[-1])
+    assert got["replans"] >= 1
+    assert got["compiled"] == []

@@ -145,3 +145,18 @@ class PrioritizedPlanner:
 
     def clear(self) -> None:
         """Nothing is learned between queries."""
+
+
+def warm_up() -> None:
+    """Compile (or load from numba's cache) the exact searches' kernels, with the argument
+    types planning gives them: a mission calls this before its clock starts, so that no
+    replan's compute time counts their compilation (the pre-plan does not always need
+    them: the conflict repair's reroutes do)."""
+    from .mesh import Mesh
+
+    mesh = Mesh(2.0, 2.0, 1.0)
+    blocked = np.zeros(mesh.n_nodes, dtype=np.bool_)
+    blocked[4] = True
+    optimal_path(mesh, 0, -1, 8, 1, blocked)
+    ctg = S.cost_to_go(mesh.neighbor, mesh.cost, 8, 1, blocked)
+    S.simple_bnb(mesh.neighbor, mesh.cost, ctg, 0, -1, 8, 1, blocked, BNB_BUDGET)

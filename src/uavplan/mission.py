@@ -28,6 +28,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from . import exact
 from .mesh import Mesh
 from .planners import Planner, make_planner
 from .planning import Departure, plan_team
@@ -474,6 +475,7 @@ def simulate(
         edge costs), to save building it; the mission adds what it learns to a copy, so
         ``mesh`` is left as it is. Built from the scenario when omitted.
     """
+    exact.warm_up()  # before the clock: no replan's compute time counts a compilation
     t_start = time.perf_counter()
     seed = scenario.planner.seed if seed is None else seed
     algorithm = algorithm or scenario.planner.algorithm
