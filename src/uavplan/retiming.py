@@ -114,9 +114,13 @@ SAMPLE_S = 0.5
 def _knots(trajectory: Trajectory, step_km: float) -> np.ndarray:
     """Arc lengths every ``step_km`` or less, each piece's ends included."""
     cum = trajectory.cum_km
-    parts = [np.linspace(a, b, max(int(np.ceil((b - a) / step_km)), 1) + 1)[:-1]
-             for a, b in zip(cum[:-1], cum[1:], strict=True) if b > a]
-    return np.append(np.concatenate(parts) if parts else np.zeros(0), cum[-1])
+    lo, span = cum[:-1], np.diff(cum)
+    keep = span > 0
+    lo, span = lo[keep], span[keep]
+    count = np.maximum(np.ceil(span / step_km).astype(np.int64), 1)
+    k = np.arange(count.sum()) - np.repeat(np.cumsum(count) - count, count)
+    s = np.repeat(lo, count) + np.repeat(span / count, count) * k
+    return np.append(s, cum[-1])
 
 
 def _compress(trajectory: Trajectory, s_km: np.ndarray, t_s: np.ndarray) -> Timetable:
@@ -161,6 +165,9 @@ class Scheduler:
                                 int(capacity))
         self.owners = owners + len(fixed)
         self.ends = np.asarray(ends, dtype=float).reshape(-1, 2, 2)
+        # which UAVs share a start (a target) with which
+        self.shared = [np.all(np.abs(self.ends[:, None, e] - self.ends[None, :, e])
+                              <= sep_mod.SHARED_TOL_KM, axis=2) for e in (0, 1)]
         for k, t in enumerate(tracks):
             ST.add_samples(*self.grid, t, float(owners + k))
 
@@ -169,14 +176,12 @@ class Scheduler:
         (target) near that start (target)."""
         skip = np.zeros((len(xy), self.owners), dtype=np.bool_)
         skip[:, k] = True  # its own holding loops, timed before it
-        start, target = self.ends[k]
-        for j, (s, t) in enumerate(self.ends):
-            if j == k:
-                continue
-            if np.allclose(s, start, atol=sep_mod.SHARED_TOL_KM):
-                skip[np.hypot(*(xy - start).T) < self.sep, j] = True
-            if np.allclose(t, target, atol=sep_mod.SHARED_TOL_KM):
-                skip[np.hypot(*(xy - target).T) < self.sep, j] = True
+        for e, shared in enumerate(self.shared):
+            others = np.flatnonzero(shared[k])
+            others = others[others != k]
+            if len(others):
+                near = np.hypot(*(xy - self.ends[k, e]).T) < self.sep
+                skip[np.ix_(near, others)] = True
         return skip
 
     def timetable(self, k: int, trajectory: Trajectory, departure_s: float, arrival_s: float,
