@@ -125,7 +125,7 @@ def walk_throughput(scenario, heuristic: str, calls: int) -> dict:
     max_steps = step_cap(mesh.nx, mesh.ny, shortest)
     tau_e = np.full((n_col, mesh.n_nodes, 8), p.tau_max, dtype=np.float32)
     tau_p = np.full((n_col, mesh.n_nodes), p.tau_max, dtype=np.float32)
-    point_total = tau_p.sum(axis=0, dtype=np.float64)  # Eq. 10's sum over colonies
+    pheromone = K.pheromone_state(tau_e, tau_p, mesh.nx)  # with Eq. 10's sum over colonies
     rng = np.random.default_rng(0)
     seeds = rng.integers(0, 2**64, size=calls + 1, dtype=np.uint64)
     graph = (mesh.neighbor, mesh.cost, mesh.nx, mesh.spacing_km)
@@ -140,7 +140,7 @@ def walk_throughput(scenario, heuristic: str, calls: int) -> dict:
              np.zeros(n_col, dtype=np.int64), np.empty((calls + 1, n_col)))
 
     def walk(k):
-        K.colony_iterations(graph, team, steer, (tau_e, tau_p, point_total), rules, walks,
+        K.colony_iterations(graph, team, steer, pheromone, rules, walks,
                             found, (seeds[k:k + 1], k, 0, m, False))
         return int((walks[2] - 1).sum())
 

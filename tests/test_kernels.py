@@ -71,7 +71,7 @@ def _walk(mesh, team, heuristic, tau_e, tau_p, alpha, beta, turn, seed, shape, v
     graph = (mesh.neighbor, mesh.cost, mesh.nx, mesh.spacing_km)
     steer = _steer(team, heuristic, alpha, beta)
     K.colony_iterations(graph, (starts, heads, targets, turn), steer,
-                        (tau_e, tau_p, point_total(tau_p)), NO_UPDATE, walks, found,
+                        K.pheromone_state(tau_e, tau_p, mesh.nx), NO_UPDATE, walks, found,
                         (np.array([seed], dtype=np.uint64), it, 0, n_ant, False))
     twin = naive.walk_colonies(*graph, starts, heads, targets, *steer[:4], tau_e, tau_p,
                                n_col, alpha, beta, turn, np.uint64(seed), n_ant, max_steps)
@@ -169,7 +169,7 @@ def test_update_matches_twin(mesh, rule, clamp, heuristic, lanes):
     rho, q, lo, hi = 0.7, 10.0, 0.1, 10.0
     want_e, want_p = naive.update_pheromone(tau_e, tau_p, _as_walks(*walks[1:]), best, mesh.nx,
                                             rho, q, lo, hi, rule, clamp)
-    K.update_pheromone((tau_e, tau_p, point_total(tau_p)), (rho, q, lo, hi, rule, clamp),
+    K.update_pheromone(K.pheromone_state(tau_e, tau_p, mesh.nx), (rho, q, lo, hi, rule, clamp),
                        walks, found, mesh.nx)
     assert np.array_equal(tau_e, want_e)
     assert np.array_equal(tau_p, want_p)
@@ -239,6 +239,8 @@ def _colony_state(mesh, tau_e, tau_p, n_col, n_ant, max_steps, n_keep, n_it, lan
     """Fresh working arrays of :func:`colony_iterations`, pheromone copied."""
     return {
         "tau_e": tau_e.copy(), "tau_p": tau_p.copy(), "total": point_total(tau_p),
+        "floor": np.zeros((n_col, K.tile_count(mesh.nx, mesh.n_nodes)), dtype=np.bool_),
+        "summed": np.zeros(K.tile_count(mesh.nx, mesh.n_nodes), dtype=np.bool_),
         "visited": np.zeros((lanes, mesh.n_nodes), dtype=np.int64),
         "paths": np.zeros((n_col, n_ant, max_steps + 1), dtype=np.int32),
         "lens": np.zeros((n_col, n_ant), dtype=np.int64),
@@ -272,7 +274,8 @@ def test_colony_iterations_match_the_twins_in_turn(mesh, heuristic, rule, clamp)
     def run(st, its, a0, a1):
         K.colony_iterations(
             (mesh.neighbor, mesh.cost, mesh.nx, mesh.spacing_km), (starts, heads, targets, 1),
-            steer, (st["tau_e"], st["tau_p"], st["total"]), (rho, q, lo, hi, rule, clamp),
+            steer, (st["tau_e"], st["tau_p"], st["total"], st["floor"], st["summed"]),
+            (rho, q, lo, hi, rule, clamp),
             (st["visited"], st["paths"], st["lens"], st["costs"]),
             (st["cand_paths"], st["cand_lens"], st["cand_costs"], st["dead"],
              st["convergence"]),
@@ -342,3 +345,45 @@ def test_ant_system_is_not_clamped(paper_mesh):
     # never-visited edges evaporate to 10 * 0.3**6, deposits pile up on the start nodes
     assert colonies.tau_edge_.min() < 0.1
     assert colonies.tau_point_.max() > 10.0
+
+
+@pytest.mark.parametrize("lanes", [1, 3])
+def test_tiles_at_the_floor_are_skipped_exactly(lanes):
+    """On a mesh of several tiles, ants near one corner: the far tiles reach tau_min and
+    are skipped, and pheromone and sums stay the twins', iteration after iteration."""
+    mesh = Mesh(47, 39, 1.0, [ThreatDisc(8.0, 6.0, 3.0, 2.0)])
+    n = mesh.n_nodes
+    starts = np.array([0, 2, 48], dtype=np.int64)
+    heads = np.array([-1, -1, -1], dtype=np.int64)
+    targets = np.array([10 * 48 + 9, 9 * 48 + 12, 11 * 48 + 3], dtype=np.int64)
+    ctg, slot = cost_to_go_tables(mesh, targets, 1)
+    team = (starts, heads, targets, ctg, slot)
+    n_col, n_ant, max_steps, n_keep, n_it = 3, 6, 40, 2, 8
+    rho, q, lo, hi, rule = 0.7, 10.0, 0.1, 10.0, K.RULE_BELOW_MEAN
+    steer = _steer(team, K.HEUR_COST_TO_GO, 3.0, 2.0)
+    tau_e = np.full((n_col, n, 8), hi, dtype=np.float32)
+    tau_p = np.full((n_col, n), hi, dtype=np.float32)
+    st = _colony_state(mesh, tau_e, tau_p, n_col, n_ant, max_steps, n_keep, n_it, lanes)
+    seeds = np.random.default_rng(4).integers(0, 2**64, size=n_it, dtype=np.uint64)
+    want_e, want_p = tau_e.copy(), tau_p.copy()
+    kept = [[] for _ in range(n_col)]
+    for it in range(n_it):
+        K.colony_iterations(
+            (mesh.neighbor, mesh.cost, mesh.nx, mesh.spacing_km), (starts, heads, targets, 1),
+            steer, (st["tau_e"], st["tau_p"], st["total"], st["floor"], st["summed"]),
+            (rho, q, lo, hi, rule, True),
+            (st["visited"], st["paths"], st["lens"], st["costs"]),
+            (st["cand_paths"], st["cand_lens"], st["cand_costs"], st["dead"],
+             st["convergence"]), (seeds[it:it + 1], it, 0, n_ant, True))
+        walks = naive.walk_colonies(mesh.neighbor, mesh.cost, mesh.nx, mesh.spacing_km,
+                                    starts, heads, targets, *steer[:4], want_e, want_p, n_col,
+                                    3.0, 2.0, 1, seeds[it], n_ant, max_steps)
+        kept = naive.keep_candidates(kept, walks, n_keep)
+        want_e, want_p = naive.update_pheromone(want_e, want_p, walks,
+                                                [k[0] if k else None for k in kept], mesh.nx,
+                                                rho, q, lo, hi, rule, True)
+        assert np.array_equal(st["tau_e"], want_e)
+        assert np.array_equal(st["tau_p"], want_p)
+        assert np.array_equal(st["total"], point_total(want_p))
+    assert st["floor"].any() and not st["floor"].all()  # some tiles were skipped
+    assert st["summed"].any()

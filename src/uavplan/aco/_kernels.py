@@ -128,8 +128,9 @@ def uniform(key, k):
 #   graph     = (neighbor, cost, nx, spacing_km)           the mesh
 #   team      = (starts, heads, targets, turn)             the query: per colony, and the turn rule
 #   steer     = (heuristic, ctg, ctg_slot, eps, alpha, beta)  how an ant weighs a move (Eq. 11)
-#   pheromone = (tau_e, tau_p, point_total)                edge and point pheromone, and the
-#                                                          point pheromone summed over colonies
+#   pheromone = (tau_e, tau_p, point_total, floor, summed) edge and point pheromone, the
+#                                                          point pheromone summed over colonies,
+#                                                          and the tiles at the floor (below)
 #   rules     = (rho, q, tau_min, tau_max, rule, clamp)    the update (Eqs. 12-18)
 #   walks     = (visited, paths, lens, costs)              this iteration's ants
 #   found     = (cand_paths, cand_lens, cand_costs, dead, convergence)  what the colonies keep
@@ -153,7 +154,7 @@ def _walk_ant(c, a, graph, team, steer, pheromone, seed, seen, stamp, walks, w, 
     neighbor, cost, nx, spacing = graph
     starts, heads, targets, turn = team
     heuristic, ctg, ctg_slot, eps, alpha, beta = steer
-    tau_e, tau_p, point_total = pheromone
+    tau_e, tau_p, point_total = pheromone[0], pheromone[1], pheromone[2]
     paths, lens, costs = walks[1], walks[2], walks[3]
     n_uav = starts.shape[0]
     slot = ctg_slot[c]
@@ -324,6 +325,94 @@ def _update_run(s, e, tau_e, tau_p, paths, lens, amounts, cand_paths, cand_lens,
                 tp[i] = min(max(tp[i], tmin), tmax)
 
 
+#: Nodes a side of the square tiles the Max-Min update skips while they rest at the floor.
+TILE = 16
+
+
+def tile_count(nx: int, n_nodes: int) -> int:
+    """Tiles of :data:`TILE` x :data:`TILE` nodes of a mesh ``nx`` nodes wide."""
+    return -(-nx // TILE) * -(-(n_nodes // nx) // TILE)
+
+
+def pheromone_state(tau_e, tau_p, nx: int, floor=None) -> tuple:
+    """The kernels' ``pheromone`` tuple: the pheromone, its sum over colonies, which tiles
+    rest at the floor (``floor``: none by default) and which sums were made so."""
+    tiles = tile_count(nx, tau_p.shape[1])
+    if floor is None:
+        floor = np.zeros((tau_p.shape[0], tiles), dtype=np.bool_)
+    return (tau_e, tau_p, tau_p.sum(axis=0, dtype=np.float64), floor,
+            np.zeros(tiles, dtype=np.bool_))
+
+
+@njit(cache=True, inline="always")
+def _tile(u, nx, tiles_x):
+    return (u // nx) // TILE * tiles_x + (u % nx) // TILE
+
+
+@njit(cache=True)
+def _update_colony(c, tau_e, tau_p, paths, lens, amounts, cand_paths, cand_lens, nx, keep,
+                   tau_min, tau_max, clamp, floor):
+    """:func:`_update_run` of one whole colony, by tiles of :data:`TILE` x :data:`TILE`
+    nodes: with the Max-Min bounds, a tile whose every value is ``tau_min`` (``floor[c,
+    tile]``) and that no ant deposits on stays ``tau_min`` exactly (``tau_min * keep`` is
+    clamped back), so it is skipped; the other values get the same operations in the same
+    order."""
+    n_nodes = tau_p.shape[1]
+    n_ant = paths.shape[1]
+    tiles_x = (nx + TILE - 1) // TILE
+    ny = n_nodes // nx
+    n_tiles = floor.shape[1]
+    tmin = np.float32(tau_min)
+    tmax = np.float32(tau_max)
+    touched = np.zeros(n_tiles, dtype=np.bool_)
+    for a in range(n_ant + 1):
+        if amounts[c, a] == 0.0:
+            continue
+        path = paths[c, a] if a < n_ant else cand_paths[c, 0]
+        n = lens[c, a] if a < n_ant else cand_lens[c, 0]
+        for k in range(n):
+            touched[_tile(path[k], nx, tiles_x)] = True
+    te = tau_e[c].reshape(-1)
+    tp = tau_p[c]
+    for t in range(n_tiles):
+        if floor[c, t] and not touched[t]:
+            continue
+        x0, y0 = (t % tiles_x) * TILE, (t // tiles_x) * TILE
+        for y in range(y0, min(y0 + TILE, ny)):
+            for u in range(y * nx + x0, y * nx + min(x0 + TILE, nx)):
+                for d in range(8):
+                    te[8 * u + d] *= keep
+                tp[u] *= keep
+    for a in range(n_ant + 1):
+        if amounts[c, a] == 0.0:
+            continue
+        amt = np.float32(amounts[c, a])
+        path = paths[c, a] if a < n_ant else cand_paths[c, 0]
+        n = lens[c, a] if a < n_ant else cand_lens[c, 0]
+        for k in range(n):
+            u = path[k]
+            tp[u] += amt
+            if k + 1 < n:
+                te[8 * u + step_dir(u, path[k + 1], nx)] += amt
+    if not clamp:
+        return
+    for t in range(n_tiles):
+        if floor[c, t] and not touched[t]:
+            continue
+        low = True
+        x0, y0 = (t % tiles_x) * TILE, (t // tiles_x) * TILE
+        for y in range(y0, min(y0 + TILE, ny)):
+            for u in range(y * nx + x0, y * nx + min(x0 + TILE, nx)):
+                for d in range(8):
+                    v = min(max(te[8 * u + d], tmin), tmax)
+                    te[8 * u + d] = v
+                    low = low and v == tmin
+                v = min(max(tp[u], tmin), tmax)
+                tp[u] = v
+                low = low and v == tmin
+        floor[c, t] = low
+
+
 @njit(cache=True, parallel=True)
 def update_pheromone(pheromone, rules, walks, found, nx):
     """Evaporate, deposit ``Q / J_k`` on edges and nodes (Eqs. 12-17), clamp (Eq. 18).
@@ -337,9 +426,11 @@ def update_pheromone(pheromone, rules, walks, found, nx):
     with fewer colonies than lanes, a piece of one: a block that splits a colony goes
     through its deposits again), and a lane done with its run takes the blocks left in the
     others'. The result depends neither on the lanes nor on which lane updates a block.
-    ``point_total`` is not summed again here (see :func:`colony_iterations`).
+    With at least as many colonies as lanes a block is a colony, updated by tiles
+    (:func:`_update_colony`: tiles resting at the floor are skipped). ``point_total`` is not
+    summed again here (see :func:`colony_iterations`).
     """
-    tau_e, tau_p = pheromone[0], pheromone[1]
+    tau_e, tau_p, floor = pheromone[0], pheromone[1], pheromone[3]
     rho, q, tau_min, tau_max, rule, clamp = rules
     visited, paths, lens, costs = walks
     cand_paths, cand_lens, cand_costs = found[0], found[1], found[2]
@@ -350,12 +441,18 @@ def update_pheromone(pheromone, rules, walks, found, nx):
     n_blocks = max(tau_p.shape[0], n_lanes)
     claims = _new_claims(n_lanes)
     _reset_claims(claims, n_lanes, n_blocks)
+    by_colony = tau_p.shape[0] >= n_lanes
     for lane in prange(n_lanes):
         b, k = _next_claim(claims, lane, 0, n_lanes, n_blocks)
         while b >= 0:
-            _update_run(b * pairs // n_blocks, (b + 1) * pairs // n_blocks, tau_e, tau_p,
-                        paths, lens, amounts, cand_paths, cand_lens, nx, keep, tau_min,
-                        tau_max, clamp)
+            if by_colony:
+                _update_colony(b, tau_e, tau_p, paths, lens, amounts, cand_paths, cand_lens,
+                               nx, keep, tau_min, tau_max, clamp, floor)
+            else:
+                _update_run(b * pairs // n_blocks, (b + 1) * pairs // n_blocks, tau_e, tau_p,
+                            paths, lens, amounts, cand_paths, cand_lens, nx, keep, tau_min,
+                            tau_max, clamp)
+                floor[:, :] = False  # a block may split a tile
             b, k = _next_claim(claims, lane, k, n_lanes, n_blocks)
 
 
@@ -411,13 +508,14 @@ def colony_iterations(graph, team, steer, pheromone, rules, walks, found, batch)
     iteration. Iteration ``it`` stamps its visits from ``it * n_colonies * n_ants``.
 
     Three parallel sections per iteration, each over the lanes (``visited.shape[0]``):
-    the walks, the update and the sum; the candidates are kept between the first two,
+    the walks, the update and the sum (tile by tile; ``summed[t]``: tile ``t`` was last
+    summed with every colony at the floor); the candidates are kept between the first two,
     serially. The walks read the pheromone of the previous iteration only, so the ants run
     independently. Walking an iteration's ants in several calls (``update`` on the last)
     gives the same result as one call, and so does running the iterations one call at a
     time; the caller may stop between calls.
     """
-    tau_p, point_total = pheromone[1], pheromone[2]
+    tau_p, point_total, floor, summed = pheromone[1], pheromone[2], pheromone[3], pheromone[4]
     visited, paths, lens, costs = walks
     cand_paths, cand_lens, cand_costs, dead, convergence = found
     seeds, it0, a0, a1, update = batch
@@ -441,9 +539,22 @@ def colony_iterations(graph, team, steer, pheromone, rules, walks, found, batch)
             convergence[it, c] = cand_costs[c, 0]
         if update:
             update_pheromone(pheromone, rules, walks, found, nx)
+            # the sum again, tile by tile; a tile whose every colony rests at the floor, and
+            # did when it was last summed, keeps its sums (the same values, the same order)
+            n_tiles = floor.shape[1]
+            tiles_x = (nx + TILE - 1) // TILE
+            ny = n // nx
             for lane in prange(n_lanes):
-                lo, hi = lane * n // n_lanes, (lane + 1) * n // n_lanes
-                point_total[lo:hi] = 0.0
-                for c in range(n_col):
-                    for u in range(lo, hi):
-                        point_total[u] += np.float64(tau_p[c, u])
+                for t in range(lane * n_tiles // n_lanes, (lane + 1) * n_tiles // n_lanes):
+                    low = True
+                    for c in range(n_col):
+                        low = low and floor[c, t]
+                    if low and summed[t]:
+                        continue
+                    summed[t] = low
+                    x0, y0 = (t % tiles_x) * TILE, (t // tiles_x) * TILE
+                    for y in range(y0, min(y0 + TILE, ny)):
+                        for u in range(y * nx + x0, y * nx + min(x0 + TILE, nx)):
+                            point_total[u] = 0.0
+                            for c in range(n_col):
+                                point_total[u] += np.float64(tau_p[c, u])

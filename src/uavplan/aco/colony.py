@@ -172,6 +172,17 @@ class AntColonies:
         self.tau_edge_, self.tau_point_, self.ids_ = new_te, new_tp, ids
         return new_te, new_tp
 
+    def _floor(self, tp: np.ndarray, mesh) -> np.ndarray:
+        """Which tiles of each colony rest at ``tau_min`` (see the kernels' update): kept
+        with the pheromone it describes, all false for pheromone new to it."""
+        tiles = K.tile_count(mesh.nx, mesh.n_nodes)
+        kept = getattr(self, "_floor_of", None)
+        if kept is not None and kept[0] is tp and kept[1].shape == (tp.shape[0], tiles):
+            return kept[1]
+        floor = np.zeros((tp.shape[0], tiles), dtype=np.bool_)
+        self._floor_of = (tp, floor)
+        return floor
+
     def plan(self, query: Query, rng: np.random.Generator, stop: Stop = NEVER) -> PlannerResult:
         """The :class:`~uavplan.planners.Planner` protocol: :meth:`solve` the query, each
         colony warm-started from the pheromone its UAV (by id) had after the last plan."""
@@ -251,8 +262,7 @@ class AntColonies:
         graph = (mesh.neighbor, mesh.cost, mesh.nx, mesh.spacing_km)
         team = (starts, heads, targets, turn)
         steer = (heur, ctg, ctg_slot, eps, self.alpha, self.beta)
-        # the kernel sums tp again after each update
-        pheromone = (te, tp, tp.sum(axis=0, dtype=np.float64))
+        pheromone = K.pheromone_state(te, tp, mesh.nx, self._floor(tp, mesh))
         rules = (self.rho, self.q, self.tau_min, self.tau_max, rule, self.max_min)
         seeds = rng.integers(0, 2**64, size=self.iterations, dtype=np.uint64)
         # one kernel call walks at most about STEP_BUDGET ant-steps (several iterations when
