@@ -402,17 +402,21 @@ def conflict_table(options, starts, targets):
 
 
 def decider_search(reach, base_cost, hold_cost, table, t0, earliest: bool, seeds=(),
-            budget: int | None = None, conflict_cost: float = math.inf):
-    """One option per UAV minimising (shared nodes, arrival time, cost) lexicographically
-    (``earliest``), or (cost + ``conflict_cost`` per shared node, arrival time).
+            budget: int | None = None, conflict_cost: float = math.inf, unflyable=None):
+    """One option per UAV minimising (unflyable options, shared nodes, arrival time, cost)
+    lexicographically (``earliest``), or (unflyable options, cost + ``conflict_cost`` per
+    shared node, arrival time).
 
     ``reach[i][a]`` lists the intervals in which option ``a`` of UAV ``i`` can arrive,
-    ``base_cost[i][a]`` its cost without holding loops and ``hold_cost(i, a, t)`` its cost
-    when arriving at ``t``; ``t0`` is the earliest time every UAV can make. The best of a
-    greedy choice at ``t0`` and the given ``seeds`` (whole assignments) starts a
-    depth-first branch and bound of at most ``budget`` steps.
+    ``base_cost[i][a]`` its cost without holding loops, ``hold_cost(i, a, t)`` its cost
+    when arriving at ``t`` and ``unflyable[i][a]`` whether it is not flyable (default:
+    all are); ``t0`` is the earliest time every UAV can make. The best of a greedy choice
+    at ``t0`` and the given ``seeds`` (whole assignments) starts a depth-first branch and
+    bound of at most ``budget`` steps, trying each UAV's flyable options first, each group
+    by cost and then by the nodes shared with the choices above.
     """
     n = len(reach)
+    bad = unflyable or [[False] * len(r) for r in reach]
     budget = budget or (20_000 if n <= 12 else 4_000)
     # earlier[i][a]: (j, b, shared) for the options of UAVs j < i that option a meets
     earlier = [[[] for _ in r] for r in reach]
@@ -430,19 +434,22 @@ def decider_search(reach, base_cost, hold_cost, table, t0, earliest: bool, seeds
     conf = 0
     for i in range(n):
         a = min((a for a in range(len(reach[i])) if fits(i, a, t0)),
-                key=lambda a, i=i: (added(i, a, chosen), hold_cost(i, a, t0), a))
+                key=lambda a, i=i: (bad[i][a], added(i, a, chosen), hold_cost(i, a, t0), a))
         conf += added(i, a, chosen)
         chosen.append(a)
 
-    def key(conf, t, cost):
-        if earliest:
-            return (conf, t, cost)
-        if math.isinf(conflict_cost):
-            return (conf, cost, t)
-        return (cost + conflict_cost * conf, t)
+    def n_bad(choice):
+        return sum(bad[i][a] for i, a in enumerate(choice))
 
-    best = [key(conf, t0, sum(hold_cost(i, a, t0) for i, a in enumerate(chosen))), t0,
-            list(chosen)]
+    def key(unfit, conf, t, cost):
+        if earliest:
+            return (unfit, conf, t, cost)
+        if math.isinf(conflict_cost):
+            return (unfit, conf, cost, t)
+        return (unfit, cost + conflict_cost * conf, t)
+
+    best = [key(n_bad(chosen), conf, t0, sum(hold_cost(i, a, t0) for i, a in enumerate(chosen))),
+            t0, list(chosen)]
     for seed in seeds:
         if any(a is None or not 0 <= a < len(reach[i]) for i, a in enumerate(seed)):
             continue  # made before this UAV had candidates
@@ -451,11 +458,11 @@ def decider_search(reach, base_cost, hold_cost, table, t0, earliest: bool, seeds
             window = intersect(window, reach[i][a])
         if window:
             t = window[0][0]
-            k = key(sum(added(i, a, seed) for i, a in enumerate(seed)), t,
+            k = key(n_bad(seed), sum(added(i, a, seed) for i, a in enumerate(seed)), t,
                     sum(hold_cost(i, a, t) for i, a in enumerate(seed)))
             if k < best[0]:
                 best[:] = [k, t, list(seed)]
-    order = [sorted(range(len(reach[i])), key=lambda a, i=i: (base_cost[i][a], a))
+    order = [sorted(range(len(reach[i])), key=lambda a, i=i: (bad[i][a], base_cost[i][a], a))
              for i in range(n)]
     rest_min = [0.0] * (n + 1)
     for i in range(n - 1, -1, -1):
@@ -463,28 +470,29 @@ def decider_search(reach, base_cost, hold_cost, table, t0, earliest: bool, seeds
     steps = [0]
     stack: list[int] = []
 
-    def dfs(i, conf, window, cost_lb):
+    def dfs(i, unfit, conf, window, cost_lb):
         if steps[0] >= budget:
             return
         steps[0] += 1
         t_lo = window[0][0]
-        if key(conf, t_lo, cost_lb + rest_min[i]) >= best[0]:
+        if key(unfit, conf, t_lo, cost_lb + rest_min[i]) >= best[0]:
             return
         if i == n:
-            k = key(conf, t_lo, sum(hold_cost(j, a, t_lo) for j, a in enumerate(stack)))
+            k = key(unfit, conf, t_lo, sum(hold_cost(j, a, t_lo) for j, a in enumerate(stack)))
             if k < best[0]:
                 best[:] = [k, t_lo, list(stack)]
             return
-        for a in sorted(order[i], key=lambda a: added(i, a, stack)):
+        for a in sorted(order[i], key=lambda a: (bad[i][a], added(i, a, stack))):
             w = intersect(window, reach[i][a])
             if not w:
                 continue
             stack.append(a)
-            dfs(i + 1, conf + added(i, a, stack), w, cost_lb + base_cost[i][a])
+            dfs(i + 1, unfit + bad[i][a], conf + added(i, a, stack), w,
+                cost_lb + base_cost[i][a])
             stack.pop()
 
-    dfs(0, 0, [(t0, math.inf)], 0.0)
-    return best[2], best[1], best[0][0]
+    dfs(0, 0, 0, [(t0, math.inf)], 0.0)
+    return best[2], best[1], best[0][1]
 
 
 # -- the smoother (SPEC §5): the same arithmetic in whole-array numpy, bit for bit -----------

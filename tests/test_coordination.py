@@ -14,8 +14,8 @@ from uavplan.coordination import Option, crossings, decide, intersect, shared_no
 SPEEDS = (200.0, 300.0)
 
 
-def opt(nodes, cost, length_km):
-    return Option(np.asarray(nodes, dtype=np.int64), cost, length_km)
+def opt(nodes, cost, length_km, flyable=True):
+    return Option(np.asarray(nodes, dtype=np.int64), cost, length_km, flyable=flyable)
 
 
 def run(options, offsets=None, allow_hold=True, eta="cheapest", radius_km=0.5):
@@ -130,6 +130,21 @@ def test_conflict_free_set_beats_a_cheaper_conflicting_one(eta):
     assert d.conflicts == []
 
 
+@pytest.mark.parametrize("eta", ["cheapest", "earliest"])
+def test_an_unflyable_candidate_is_chosen_only_when_no_flyable_set_exists(eta):
+    # UAV 0: A is cheap and shares no node, but cannot be flown; B shares node 11 with C
+    a, b = opt([0, 1, 2], 10.0, 30.0, flyable=False), opt([0, 11, 2], 12.0, 30.0)
+    c = opt([10, 11, 12], 10.0, 30.0)
+    d = run([[a, b], [c]], eta=eta)
+    assert d.choice == [1, 0] and d.conflicts == [(0, 1, 1)]
+    assert [x.speed_mps for x in d.timing] == d.speed_mps
+    # nothing flyable for UAV 0: the rest of the objective decides, as without the flag
+    a2 = opt([0, 11, 2], 12.0, 30.0, flyable=False)
+    assert run([[a, a2], [c]], eta=eta).choice == run([[opt([0, 1, 2], 10.0, 30.0),
+                                                      opt([0, 11, 2], 12.0, 30.0)], [c]],
+                                                     eta=eta).choice == [0, 0]
+
+
 def test_unavoidable_conflict_names_the_pair():
     d = run([[opt([0, 5, 2], 10.0, 30.0)], [opt([10, 5, 12], 10.0, 30.0)],
              [opt([20, 21, 22], 10.0, 30.0)]])
@@ -183,7 +198,8 @@ def _random_team(rng):
         for _ in range(int(rng.integers(1, 5))):
             middle = rng.choice(np.arange(4, 36), int(rng.integers(1, 8)), replace=False)
             nodes = np.concatenate([[starts[i]], middle, [targets[i]]]).astype(np.int64)
-            opts.append(opt(nodes, float(rng.uniform(10, 60)), float(rng.uniform(20, 60))))
+            opts.append(opt(nodes, float(rng.uniform(10, 60)), float(rng.uniform(20, 60)),
+                            bool(rng.random() > 0.2)))
         options.append(opts)
     speeds = [tuple(sorted(rng.uniform(150, 320, 2))) for _ in range(n)]
     offsets = [float(x) for x in rng.choice([0.0, 5.0, 12.5], n)]
@@ -191,18 +207,21 @@ def _random_team(rng):
 
 
 def _twin_inputs(options, speeds, radii, offsets, allow_hold, fuel_weight):
-    """The arrival intervals, and the hold cost as the decider's search was first written."""
-    direct, reach = C._arrivals(options, speeds, radii, offsets, allow_hold)
+    """The arrival intervals, and the hold cost as the decider's search was first written:
+    the path, then loops of the holding radius at the speed that just fits one."""
+    flights = C._flights(options, speeds, radii)
+    direct, reach = C._arrivals(flights, offsets, allow_hold)
 
     def hold_cost(i, a, t):
         o = options[i][a]
         flight = t - offsets[i]
         if naive.contains(direct[i][a], t):
             return o.cost
-        v, _ = C._hold_plan(o, *speeds[i], radii[i], flight)
+        loop = 2.0 * math.pi * radii[i]
+        v = min(max(speeds[i][0], (o.length_km + loop) * 1000.0 / flight), speeds[i][1])
         return o.cost + fuel_weight * (v * flight / 1000.0 - o.length_km)
 
-    return direct, reach, hold_cost
+    return flights, direct, reach, hold_cost
 
 
 @pytest.mark.parametrize("case", range(60))
@@ -211,8 +230,8 @@ def test_search_and_conflicts_match_the_twin(case):
     options, speeds, radii, offsets, starts, targets = _random_team(rng)
     allow_hold = case % 3 != 0
     fuel_weight = 0.25
-    direct, reach, hold_cost = _twin_inputs(options, speeds, radii, offsets, allow_hold,
-                                            fuel_weight)
+    flights, direct, reach, hold_cost = _twin_inputs(options, speeds, radii, offsets,
+                                                     allow_hold, fuel_weight)
     table = naive.conflict_table(options, starts, targets)
     conf, first = C._conflict_matrix(options, starts, targets), C._first(options)
     got = {(i, a, j, b): int(conf[first[i] + a, first[j] + b])
@@ -224,13 +243,14 @@ def test_search_and_conflicts_match_the_twin(case):
     reachable = C._intersect_all([union([w for ws in r for w in ws]) for r in reach])
     if not reachable:
         return
-    timing = C._timing(options, speeds, radii, offsets, direct, reach, fuel_weight)
+    timing = C._timing(options, flights, speeds, offsets, direct, reach, fuel_weight)
     seeds = [[int(rng.integers(0, len(o))) for o in options] for _ in range(2)]
     earliest = case % 2 == 0
     conflict_cost = [math.inf, 1000.0, 3.0][case % 3]
     budget = [None, 7, 60][case % 4 % 3]
     want = naive.decider_search(reach, [[o.cost for o in opts] for opts in options],
                                 hold_cost, table, reachable[0][0], earliest, seeds, budget,
-                                conflict_cost)
+                                conflict_cost,
+                                [[not o.flyable for o in opts] for opts in options])
     assert C._search(timing, conf, reachable[0][0], earliest, seeds, budget,
                      conflict_cost) == (want[0], want[1])

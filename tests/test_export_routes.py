@@ -29,18 +29,39 @@ from uavplan import export, geodesy
 from uavplan.cli import app
 from uavplan.mission import simulate
 from uavplan.outputs import check_output, final_plans, scenario_of
+from uavplan.planning import plan_team
 from uavplan.results import write_json
-from uavplan.scenario import Origin, ScenarioError, builtin_scenario
+from uavplan.scenario import Origin, ScenarioError, builtin_scenario, parse_scenario
 from uavplan.terrain import Terrain
 
 runner = CliRunner()
 PLANS = list(export.PLANS)
 
 
+def _paper_mission(shortcut: bool) -> dict:
+    data = builtin_scenario("paper_three_uav").model_dump(mode="json")
+    data["planner"]["shortcut"] = shortcut
+    return json.loads(json.dumps(simulate(parse_scenario(data, "paper")).to_dict()))
+
+
 @pytest.fixture(scope="module")
 def paper_mission():
-    """The paper's three-UAV mission: two pop-ups, two replans, holding loops."""
-    return json.loads(json.dumps(simulate(builtin_scenario("paper_three_uav")).to_dict()))
+    """The paper's three-UAV mission: two pop-ups, two replans, holding loops; flown on its
+    mesh paths (without shortcuts), which the exports follow waypoint by waypoint."""
+    return _paper_mission(shortcut=False)
+
+
+@pytest.mark.xfail(strict=True, reason="the exports route a plan through its mesh "
+                   "waypoints_km; with shortcuts the UAV flies its corners_km")
+def test_the_wpl_export_of_a_shortcut_plan_flies_its_corners(tmp_path):
+    data = json.loads(json.dumps(plan_team(builtin_scenario("paper_three_uav")).to_dict()))
+    origin = scenario_of(data).origin
+    missions = _wpl(tmp_path, data)
+    for u in data["uavs"]:
+        nav = [w for w in _positional(missions[u["id"]])
+               if w.command == export.MAV_CMD_NAV_WAYPOINT]
+        got = _km([w.x for w in nav], [w.y for w in nav], origin)
+        assert np.abs(got - export.merge_collinear(u["corners_km"])).max() < 1e-6
 
 
 def _km(lat, lon, origin) -> np.ndarray:

@@ -251,3 +251,39 @@ def test_mission_without_replanning_flies_the_preplan(paper):
     pre = still.plans[0].plan
     for u in still.uavs:
         assert u.arrival_s == pytest.approx(pre.uav(u.id).arrival_s)
+
+
+def _heading(traj, s_km: float, ds_km: float = 1e-6) -> np.ndarray:
+    """The flying direction at ``s_km`` (a chord of 1 mm: on an arc of 0.5 km it turns by
+    1e-6 rad)."""
+    d = traj.at(s_km + ds_km) - traj.at(s_km)
+    return d / np.hypot(*d)
+
+
+def test_a_replanned_trajectory_leaves_the_old_one_where_it_is_on_its_heading(paper):
+    """Shortcut trajectories do not pass every mesh node: the new plan starts where the
+    UAV is, flying on as it was, even when its divert node is off its straight line."""
+    switches = 0
+    for f in paper.uavs:
+        for old, new in zip(f.legs, f.legs[1:], strict=False):
+            s = float(old.s_at(new.t0_s))
+            assert np.allclose(new.trajectory.at(0.0), old.trajectory.at(s), atol=1e-9)
+            assert np.allclose(_heading(new.trajectory, 0.0), _heading(old.trajectory, s),
+                               atol=1e-5)
+            switches += 1
+    assert switches >= 3
+
+
+def test_a_small_fixed_wing_mission_flies_its_turns_and_arrives_together():
+    mission = simulate(_scenario("small_fixed_wing"))
+    assert mission.status == "ok" and mission.replans >= 1
+    assert mission.arrival_spread_s == pytest.approx(0.0, abs=1e-6)
+    for f, spec in zip(mission.uavs, mission.scenario.uavs, strict=True):
+        assert f.verdict.flyable
+        assert f.envelope.max_bank_deg_flown <= spec.max_bank_deg + 1e-6
+        d = f.to_dict()
+        assert d["flyable"] is True and d["max_bank_deg_flown"] == f.envelope.max_bank_deg_flown
+    for replan in mission.plans:
+        for u in replan.plan.uavs:
+            assert u.speed_mps * (u.arrival_s - u.departure_s) == pytest.approx(
+                u.trajectory.length_km * 1000.0, rel=1e-9)

@@ -79,7 +79,8 @@ def test_paper_plan(paper, paper_mesh):
         conv = plan.convergence[u.id]
         assert len(conv) == paper.planner.iterations
         assert all(b <= a for a, b in zip(conv[:-1], conv[1:], strict=True))
-        assert u.trajectory.min_radius_km >= 0.5 - 1e-9  # 1 km legs leave room for 0.5 km
+        r = u.trajectory.min_radius_km  # None: one straight segment
+        assert r is None or r >= 0.5 - 1e-9  # 1 km legs leave room for 0.5 km
 
 
 def test_costs_are_those_of_the_waypoints():
@@ -235,7 +236,8 @@ def test_other_priority_orders_clear_shared_nodes(monkeypatch):
     reroutes and the prioritized plan two UAVs still shared 10 nodes; a prioritized plan
     with one of them put first or last shares none and costs less, and the repair now
     offers it."""
-    sc = with_planner(random_scenario(28, uavs=(2, 6), threats=(4, 10)), conflict_cost=1000)
+    sc = with_planner(random_scenario(28, uavs=(2, 6), threats=(4, 10)), conflict_cost=1000,
+                      shortcut=False)
     with_orders = plan_team(sc, seed=28)
     monkeypatch.setattr(repair, "EXTRA_ORDERS_UAVS", 0)
     without = plan_team(sc, seed=28)

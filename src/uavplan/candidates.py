@@ -1,10 +1,12 @@
-"""Candidate paths: from a planner's mesh nodes to costed, smoothed candidates, per UAV.
+"""Candidate paths: from a planner's mesh nodes to costed, flown candidates, per UAV.
 
 A candidate keeps the UAV's exact start (or, replanning, the points it flies before its
 departure node) and its exact target as its first and last waypoints, and is costed on
-those waypoints with Eq. 3 and the planners' keep-out term (:mod:`uavplan.costing`). The
-conflict repair adds candidates to the lists (:meth:`CandidateSets.offer`); the decider
-chooses among them.
+those waypoints with Eq. 3 and the planners' keep-out term (:mod:`uavplan.costing`). Its
+flight (:class:`uavplan.flight.FlownPath`) is the polyline the UAV flies, shortcut when
+``planner.shortcut`` is on, whose corners are filleted at the radius of the speed it is
+flown at. The conflict repair adds candidates to the lists (:meth:`CandidateSets.offer`);
+the decider chooses among them.
 """
 
 from __future__ import annotations
@@ -13,9 +15,10 @@ import numpy as np
 
 from .coordination import Option
 from .costing import eq3, keep_out_share
+from .flight import FlownPath, Timing, TurnLimit, verdict
 from .mesh import Mesh
 from .results import Candidate
-from .smoothing import smooth_path
+from .smoothing import flown_cost, smooth_path
 from .threats import segment_near, segment_threat_cost
 
 __all__ = ["make_candidate", "CandidateSets"]
@@ -26,9 +29,23 @@ def make_candidate(
     nodes: np.ndarray,
     prefix_km,
     target_km: tuple[float, float],
-    min_radius_km: float,
+    turn: TurnLimit | float,
+    shortcuts: bool = False,
+    keep_first_leg: bool = False,
 ) -> Candidate:
-    """Waypoints (prefix and exact target kept), length, cost (SPEC §2) and trajectory."""
+    """Waypoints (prefix and exact target kept), length, cost (SPEC §2) and flight.
+
+    ``turn`` is the UAV's :class:`~uavplan.flight.TurnLimit`: the candidate's flight is
+    then its waypoints, shortcut with ``shortcuts`` (the first leg kept with
+    ``keep_first_leg``, for a UAV that already has a heading), and its ``trajectory`` the
+    one flown at the top speed, whose corners take every radius a slower speed needs.
+    With a bank limit ``flyable`` is that trajectory's verdict (without one the radius is
+    the smoother's setting, which shrinks where legs are short, as it always has: the
+    candidate counts as flyable). With ``shortcuts`` the decider ranks the candidate by
+    that trajectory's planning cost (:func:`uavplan.smoothing.flown_cost`).
+    A plain radius (km) gives a candidate with no flight: its waypoints filleted at that
+    radius, ranked by the mesh path's planning cost.
+    """
     nodes = np.asarray(nodes, dtype=np.int64)
     node_pts = mesh.xy(nodes).astype(float)
     dirs = mesh.directions(nodes)
@@ -56,15 +73,28 @@ def make_candidate(
         rate = keep_out_share(leg_threat > 0, near)
         penalty += float((rate * leg_len).sum()) * mesh.keep_out_per_km
     pts = np.array(pts)
+    flight, flyable, flown = None, True, None
+    if isinstance(turn, TurnLimit):
+        flight = FlownPath.plan(pts, mesh, turn, shortcuts, keep_first_leg)
+        top = turn.speed_mps[1]
+        traj = flight.trajectory(Timing(top, turn.radius_km(top)))
+        flyable = not turn.speed_dependent or verdict(traj, top, turn, mesh.threats).flyable
+        if shortcuts:
+            flown = flown_cost(traj, mesh).planning
+    else:
+        traj = smooth_path(pts, turn)
     return Candidate(
         nodes=nodes,
         waypoints_km=pts,
         length_km=length,
         cost=eq3(threat, length, mesh.threat_weight),
         threat=threat,
-        trajectory=smooth_path(pts, min_radius_km),
+        trajectory=traj,
         inside_km=inside,
         penalty=penalty,
+        flight=flight,
+        flyable=flyable,
+        flown_planning_cost=flown,
     )
 
 
@@ -74,21 +104,25 @@ class CandidateSets:
 
     ``sets[i]`` is UAV ``i``'s list, made from the node paths ``paths[i]``.
     ``prefixes[i]`` are the points UAV ``i`` flies before its first node, ``targets_km[i]``
-    its exact target and ``radii_km[i]`` its least turn radius: what
+    its exact target, ``limits[i]`` its turn limit and ``headed[i]`` whether it already has
+    a heading (its first leg is then kept); ``shortcuts`` is ``planner.shortcut``: what
     :func:`make_candidate` needs.
     """
 
-    def __init__(self, mesh: Mesh, paths, prefixes, targets_km, radii_km) -> None:
+    def __init__(self, mesh: Mesh, paths, prefixes, targets_km, limits, shortcuts: bool,
+                 headed) -> None:
         self.mesh = mesh
         self.prefixes = list(prefixes)
         self.targets_km = list(targets_km)
-        self.radii_km = list(radii_km)
+        self.limits = list(limits)
+        self.shortcuts = bool(shortcuts)
+        self.headed = list(headed)
         self.sets: list[list[Candidate]] = [[self._make(i, q) for q in qs]
                                             for i, qs in enumerate(paths)]
 
     def _make(self, i: int, nodes) -> Candidate:
         return make_candidate(self.mesh, nodes, self.prefixes[i], self.targets_km[i],
-                              self.radii_km[i])
+                              self.limits[i], self.shortcuts, self.headed[i])
 
     def __len__(self) -> int:
         return len(self.sets)
@@ -106,6 +140,7 @@ class CandidateSets:
         return len(self.sets[i]) - 1, True
 
     def options(self) -> list[list[Option]]:
-        """The candidates as the decider sees them: nodes, planning cost, flown length."""
-        return [[Option(c.nodes, c.planning_cost, c.trajectory.length_km) for c in cs]
-                for cs in self.sets]
+        """The candidates as the decider sees them: nodes, the cost it ranks by, flown
+        length, flight and whether they are flyable."""
+        return [[Option(c.nodes, c.ranking_cost, c.trajectory.length_km, c.flight, c.flyable)
+                 for c in cs] for cs in self.sets]

@@ -2,7 +2,10 @@
 
 Times are seconds on the mission clock. A candidate of flown length ``L`` (km) of a UAV
 that can start it at ``offset_s`` with speeds ``[vmin, vmax]`` (m/s) can arrive at any
-time in ``[offset_s + L / vmax, offset_s + L / vmin]`` (Eq. 4).
+time in ``[offset_s + L / vmax, offset_s + L / vmin]`` (Eq. 4). With a bank limit the
+flown length depends on the speed (the corners' radius does); the candidate's flight
+(:class:`uavplan.flight.FlownPath`) then gives the window, the speed for a time and the
+holding loops.
 """
 
 from __future__ import annotations
@@ -13,6 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numba import njit
 
+from .flight import FixedLength, Timing, TurnLimit
 from .statuses import PlanStatus
 
 __all__ = [
@@ -31,11 +35,19 @@ Interval = tuple[float, float]
 
 @dataclass(frozen=True, eq=False)
 class Option:
-    """One candidate path of one UAV as the decider sees it."""
+    """One candidate path of one UAV as the decider sees it.
+
+    ``flight`` (a :class:`uavplan.flight.FlownPath`) times the path; without one it is
+    timed as ``length_km`` at every speed, holding on loops of the UAV's holding radius
+    (:class:`uavplan.flight.FixedLength`). An option that is not ``flyable`` is chosen
+    only where no set of flyable ones can arrive together.
+    """
 
     nodes: np.ndarray
     cost: float
-    length_km: float  # flown (smoothed) length: what the timing uses
+    length_km: float  # flown (smoothed) length: what the timing uses without a flight
+    flight: object | None = None
+    flyable: bool = True
 
 
 @dataclass(frozen=True)
@@ -44,7 +56,9 @@ class Decision:
 
     ``status`` is ``OK``, ``HOLD`` (some UAVs fly holding loops to arrive together),
     ``NO_SIMULTANEOUS_ARRIVAL`` (``eta_s`` is ``None``; ``windows`` says why) or
-    ``INFEASIBLE`` (some UAV has no candidate at all).
+    ``INFEASIBLE`` (some UAV has no candidate at all). ``timing`` is how each UAV flies
+    its choice: speed, corner radius and holding loops (``speed_mps`` and ``hold`` repeat
+    them).
     """
 
     status: PlanStatus
@@ -55,6 +69,7 @@ class Decision:
     windows: list[list[Interval]]  # S_i per UAV (Eq. 5)
     common: list[Interval]  # S (Eq. 6)
     conflicts: list[tuple[int, int, int]] = field(default_factory=list)  # (i, j, shared nodes)
+    timing: list[Timing | None] = field(default_factory=list)
 
 
 def union(intervals) -> list[Interval]:
@@ -82,38 +97,29 @@ def intersect(a: list[Interval], b: list[Interval]) -> list[Interval]:
     return out
 
 
-def _window(opt: Option, vmin: float, vmax: float, offset: float) -> Interval:
-    m = opt.length_km * 1000.0
-    return offset + m / vmax, offset + m / vmin
+def _flights(options, speeds_mps, hold_radius_km) -> list[list]:
+    """What times each option: its flight, or its fixed length (see :class:`Option`)."""
+    return [[o.flight if o.flight is not None else
+             FixedLength(o.length_km, TurnLimit(tuple(speeds_mps[i]), None, hold_radius_km[i]))
+             for o in opts] for i, opts in enumerate(options)]
 
 
-def _hold_from(opt: Option, vmax: float, radius_km: float, offset: float) -> float:
-    """Earliest arrival with at least one holding loop of radius >= ``radius_km``."""
-    return offset + (opt.length_km + 2.0 * math.pi * radius_km) * 1000.0 / vmax
+def _window(flight, offset: float) -> Interval:
+    lo, hi = flight.window_s()
+    return offset + lo, offset + hi
 
 
-def _hold_plan(opt, vmin, vmax, radius_km, flight_s) -> tuple[float, tuple[int, float]]:
-    """Speed and (loops, radius) that fill ``flight_s`` exactly with loops plus the path."""
-    loop = 2.0 * math.pi * radius_km
-    v = min(max(vmin, (opt.length_km + loop) * 1000.0 / flight_s), vmax)
-    extra = v * flight_s / 1000.0 - opt.length_km
-    loops = max(1, int(math.floor(extra / loop + 1e-12)))
-    return v, (loops, extra / (2.0 * math.pi * loops))
-
-
-def _arrivals(options, speeds_mps, hold_radius_km, offsets_s, allow_hold):
+def _arrivals(flights, offsets_s, allow_hold):
     """``(direct, reach)``: per UAV and option, Eq. 4's window, and the intervals it can
     arrive in (the window, and with ``allow_hold`` every time from one holding loop on)."""
-    direct = [[_window(o, *speeds_mps[i], offsets_s[i]) for o in opts]
-              for i, opts in enumerate(options)]
+    direct = [[_window(f, offsets_s[i]) for f in fs] for i, fs in enumerate(flights)]
     reach = []
-    for i, opts in enumerate(options):
+    for i, fs in enumerate(flights):
         ways = []
-        for a, o in enumerate(opts):
+        for a, f in enumerate(fs):
             w = [direct[i][a]]
             if allow_hold:
-                w = union(w + [(_hold_from(o, speeds_mps[i][1], hold_radius_km[i],
-                                           offsets_s[i]), math.inf)])
+                w = union(w + [(offsets_s[i] + f.hold_from_s(), math.inf)])
             ways.append(w)
         reach.append(ways)
     return direct, reach
@@ -176,10 +182,11 @@ class _Timing:
     reach: np.ndarray  # (options, 2, 2): at most two sorted intervals it can arrive in
     n_reach: np.ndarray  # (options,)
     cost: np.ndarray  # (options,)
-    length_km: np.ndarray  # (options,)
+    length_km: np.ndarray  # (options,): flown length at the least speed
     speeds: np.ndarray  # (n, 2): vmin, vmax
     offset_s: np.ndarray  # (n,)
-    loop_km: np.ndarray  # (n,): one holding loop at the least radius
+    loop_km: np.ndarray  # (options,): one holding loop at the least speed's radius
+    unflyable: np.ndarray  # (options,): 1 where the option is not flyable
     fuel_weight: float
 
     def cost_at(self, i: int, a: int, t: float) -> float:
@@ -189,23 +196,27 @@ class _Timing:
                               self.fuel_weight))
 
 
-def _timing(options, speeds_mps, hold_radius_km, offsets_s, direct, reach,
-            fuel_weight) -> _Timing:
+def _timing(options, flights, speeds_mps, offsets_s, direct, reach, fuel_weight) -> _Timing:
     flat = [(i, a) for i, opts in enumerate(options) for a in range(len(opts))]
     n_reach = np.array([len(reach[i][a]) for i, a in flat], dtype=np.int64)
     ways = np.zeros((len(flat), 2, 2))
     for o, (i, a) in enumerate(flat):
         ways[o, : n_reach[o]] = reach[i][a]
+    slowest = [flights[i][a].limit.speed_mps[0] for i, a in flat]
     return _Timing(
         first=_first(options),
         direct=np.array([direct[i][a] for i, a in flat], dtype=np.float64).reshape(-1, 2),
         reach=ways,
         n_reach=n_reach,
         cost=np.array([options[i][a].cost for i, a in flat], dtype=np.float64),
-        length_km=np.array([options[i][a].length_km for i, a in flat], dtype=np.float64),
+        length_km=np.array([flights[i][a].length_km(v) for (i, a), v in zip(flat, slowest,
+                                                                             strict=True)],
+                           dtype=np.float64),
         speeds=np.array(speeds_mps, dtype=np.float64).reshape(-1, 2),
         offset_s=np.array(offsets_s, dtype=np.float64),
-        loop_km=np.array([2.0 * math.pi * r for r in hold_radius_km], dtype=np.float64),
+        loop_km=np.array([2.0 * math.pi * flights[i][a].limit.radius_km(v)
+                          for (i, a), v in zip(flat, slowest, strict=True)], dtype=np.float64),
+        unflyable=np.array([not options[i][a].flyable for i, a in flat], dtype=np.int64),
         fuel_weight=float(fuel_weight),
     )
 
@@ -218,27 +229,31 @@ def _contains(lo, hi, t):
 
 @njit(cache=True)
 def _cost_at(o, i, t, direct, cost, length_km, speeds, offset_s, loop_km, fuel_weight):
+    """The option's cost, plus its holding loops' length as fuel: exact from the time the
+    least speed flies the path and a loop on (``length_km`` and ``loop_km`` are those of
+    the least speed), a loop's length just after the first holding time."""
     if _contains(direct[o, 0], direct[o, 1], t):
         return cost[o]
     flight = t - offset_s[i]
-    v = min(max(speeds[i, 0], (length_km[o] + loop_km[i]) * 1000.0 / flight), speeds[i, 1])
+    v = min(max(speeds[i, 0], (length_km[o] + loop_km[o]) * 1000.0 / flight), speeds[i, 1])
     return cost[o] + fuel_weight * (v * flight / 1000.0 - length_km[o])
 
 
 @njit(cache=True)
-def _key(mode, conflict_cost, conf, t, cost, out):
-    """The search's lexicographic objective as three numbers (see :func:`_search`)."""
+def _key(mode, conflict_cost, unflyable, conf, t, cost, out):
+    """The search's lexicographic objective as four numbers (see :func:`_search`)."""
+    out[0] = unflyable
     if mode == 0:
-        out[0], out[1], out[2] = conf, t, cost
+        out[1], out[2], out[3] = conf, t, cost
     elif mode == 1:
-        out[0], out[1], out[2] = conf, cost, t
+        out[1], out[2], out[3] = conf, cost, t
     else:
-        out[0], out[1], out[2] = cost + conflict_cost * conf, t, 0.0
+        out[1], out[2], out[3] = cost + conflict_cost * conf, t, 0.0
 
 
 @njit(cache=True)
 def _less(a, b):
-    for k in range(3):
+    for k in range(4):
         if a[k] < b[k]:
             return True
         if a[k] > b[k]:
@@ -248,12 +263,13 @@ def _less(a, b):
 
 @njit(cache=True)
 def _branch_and_bound(first, reach, n_reach, order, conf, direct, cost, length_km, speeds,
-                      offset_s, loop_km, fuel_weight, t0, mode, conflict_cost, budget, best_key,
-                      best_choice):
+                      offset_s, loop_km, unflyable, fuel_weight, t0, mode, conflict_cost,
+                      budget, best_key, best_choice):
     """Depth-first branch and bound over one option per UAV (see :func:`_search`); UAV
-    ``i``'s options are tried in ``order`` (by cost), those sharing fewest nodes with the
-    choices above first. Improves ``best_key`` / ``best_choice`` in place; returns the
-    best arrival time found, or ``nan`` when nothing beat the given best."""
+    ``i``'s options are tried in ``order`` (flyable first, then by cost), those sharing
+    fewest nodes with the choices above first among the flyable and among the others.
+    Improves ``best_key`` / ``best_choice`` in place; returns the best arrival time found,
+    or ``nan`` when nothing beat the given best."""
     n = len(first) - 1
     kmax = 0
     for i in range(n):
@@ -271,9 +287,10 @@ def _branch_and_bound(first, reach, n_reach, order, conf, direct, cost, length_k
     added = np.empty((n, max(kmax, 1)), dtype=np.int64)
     pos = np.zeros(n, dtype=np.int64)
     conf_at = np.zeros(n + 1, dtype=np.int64)
+    bad_at = np.zeros(n + 1, dtype=np.int64)
     cost_at = np.zeros(n + 1)
     stack = np.zeros(n, dtype=np.int64)
-    key = np.empty(3)
+    key = np.empty(4)
     best_t = np.nan
     steps = 0
     win[0, 0, 0], win[0, 0, 1] = t0, np.inf
@@ -287,14 +304,15 @@ def _branch_and_bound(first, reach, n_reach, order, conf, direct, cost, length_k
             expand = False
             steps += 1
             t_lo = win[i, 0, 0]
-            _key(mode, conflict_cost, conf_at[i], t_lo, cost_at[i] + rest_min[i], key)
+            _key(mode, conflict_cost, bad_at[i], conf_at[i], t_lo, cost_at[i] + rest_min[i],
+                 key)
             if _less(key, best_key):
                 if i == n:
                     total = 0.0
                     for j in range(n):
                         total += _cost_at(first[j] + stack[j], j, t_lo, direct, cost,
                                           length_km, speeds, offset_s, loop_km, fuel_weight)
-                    _key(mode, conflict_cost, conf_at[n], t_lo, total, key)
+                    _key(mode, conflict_cost, bad_at[n], conf_at[n], t_lo, total, key)
                     if _less(key, best_key):
                         best_key[:] = key
                         best_choice[:] = stack
@@ -310,11 +328,13 @@ def _branch_and_bound(first, reach, n_reach, order, conf, direct, cost, length_k
                 for j in range(i):
                     s += conf[first[i] + a, first[j] + stack[j]]
                 added[i, a] = s
-            # options by cost, then stably by the nodes they share with the choices above
+            # options flyable first and by cost, then stably by the nodes they share with
+            # the choices above (among the flyable, and among the others)
             for r in range(k):
                 a = order[first[i] + r]
                 q = r
-                while q > 0 and added[i, cand[i, q - 1]] > added[i, a]:
+                while q > 0 and unflyable[first[i] + cand[i, q - 1]] == unflyable[first[i] + a] \
+                        and added[i, cand[i, q - 1]] > added[i, a]:
                     cand[i, q] = cand[i, q - 1]
                     q -= 1
                 cand[i, q] = a
@@ -344,6 +364,7 @@ def _branch_and_bound(first, reach, n_reach, order, conf, direct, cost, length_k
         n_win[i + 1] = m
         stack[i] = a
         conf_at[i + 1] = conf_at[i] + added[i, a]
+        bad_at[i + 1] = bad_at[i] + unflyable[o]
         cost_at[i + 1] = cost_at[i] + cost[o]
         depth = i + 1
         entering = True
@@ -352,8 +373,9 @@ def _branch_and_bound(first, reach, n_reach, order, conf, direct, cost, length_k
 
 def _search(timing: _Timing, conf, t0, earliest: bool, seeds=(), budget: int | None = None,
             conflict_cost: float = math.inf):
-    """One option per UAV minimising (shared nodes, arrival time, cost) lexicographically
-    (``earliest``), or (cost + ``conflict_cost`` per shared node, arrival time).
+    """One option per UAV minimising (unflyable options, shared nodes, arrival time, cost)
+    lexicographically (``earliest``), or (unflyable options, cost + ``conflict_cost`` per
+    shared node, arrival time).
 
     ``conf`` is :func:`_conflict_matrix`'s; ``t0`` the earliest time every UAV can make.
     The best of a greedy choice at ``t0`` and the given ``seeds`` (whole assignments)
@@ -365,10 +387,13 @@ def _search(timing: _Timing, conf, t0, earliest: bool, seeds=(), budget: int | N
     budget = budget or (20_000 if n <= 12 else 4_000)
     mode = 0 if earliest else (1 if math.isinf(conflict_cost) else 2)
 
-    def key(c, t, cost):
-        out = np.empty(3)
-        _key(mode, conflict_cost, c, t, cost, out)
+    def key(bad, c, t, cost):
+        out = np.empty(4)
+        _key(mode, conflict_cost, bad, c, t, cost, out)
         return out
+
+    def bad(i, a):
+        return int(timing.unflyable[first[i] + a])
 
     def fits(i, a, t):
         o = first[i] + a
@@ -382,10 +407,12 @@ def _search(timing: _Timing, conf, t0, earliest: bool, seeds=(), budget: int | N
     c = 0
     for i in range(n):
         a = min((a for a in range(first[i + 1] - first[i]) if fits(i, a, t0)),
-                key=lambda a, i=i: (added(i, a, chosen), timing.cost_at(i, a, t0), a))
+                key=lambda a, i=i: (bad(i, a), added(i, a, chosen), timing.cost_at(i, a, t0),
+                                    a))
         c += added(i, a, chosen)
         chosen.append(a)
-    best_key = key(c, t0, sum(timing.cost_at(i, a, t0) for i, a in enumerate(chosen)))
+    best_key = key(sum(bad(i, a) for i, a in enumerate(chosen)), c, t0,
+                   sum(timing.cost_at(i, a, t0) for i, a in enumerate(chosen)))
     best_t, best_choice = t0, np.array(chosen, dtype=np.int64)
     for seed in seeds:
         if any(a is None or not 0 <= a < first[i + 1] - first[i] for i, a in enumerate(seed)):
@@ -396,16 +423,19 @@ def _search(timing: _Timing, conf, t0, earliest: bool, seeds=(), budget: int | N
             window = intersect(window, [tuple(w) for w in timing.reach[o, :timing.n_reach[o]]])
         if window:
             t = window[0][0]
-            k = key(sum(added(i, a, seed[:i]) for i, a in enumerate(seed)), t,
+            k = key(sum(bad(i, a) for i, a in enumerate(seed)),
+                    sum(added(i, a, seed[:i]) for i, a in enumerate(seed)), t,
                     sum(timing.cost_at(i, a, t) for i, a in enumerate(seed)))
             if _less(k, best_key):
                 best_key, best_t, best_choice = k, t, np.array(seed, dtype=np.int64)
-    order = np.concatenate([np.argsort(timing.cost[first[i]:first[i + 1]], kind="stable")
+    order = np.concatenate([np.lexsort((timing.cost[first[i]:first[i + 1]],
+                                        timing.unflyable[first[i]:first[i + 1]]))
                             for i in range(n)]).astype(np.int64)
     t = _branch_and_bound(first, timing.reach, timing.n_reach, order, conf, timing.direct,
                           timing.cost, timing.length_km, timing.speeds,
-                          timing.offset_s, timing.loop_km, timing.fuel_weight, t0, mode,
-                          conflict_cost, budget, best_key, best_choice)
+                          timing.offset_s, timing.loop_km, timing.unflyable,
+                          timing.fuel_weight, t0, mode, conflict_cost, budget, best_key,
+                          best_choice)
     if not math.isnan(t):
         best_t = t
     return [int(a) for a in best_choice], float(best_t)
@@ -428,9 +458,11 @@ def decide(
     """Choose the team ETA ``T_a``, a candidate and a speed per UAV (Eqs. 4-8).
 
     A candidate fits a time ``T`` directly when ``T`` lies in its window, or, with
-    ``allow_hold``, by flying whole holding loops (radius at least the UAV's minimum turn
-    radius) before the path; a loop's length counts as fuel, ``fuel_weight`` per km.
-    First of all the chosen paths share no mesh node except a common start or target
+    ``allow_hold``, by flying whole holding loops (radius at least the UAV's least turn
+    radius at the holding speed) before the path; a loop's length counts as fuel,
+    ``fuel_weight`` per km. First of all every chosen option is flyable (an unflyable one
+    is chosen only where no flyable set can arrive together).
+    Then the chosen paths share no mesh node except a common start or target
     (when no set manages that, the one with the fewest shared nodes is chosen and the
     pairs are named). Then, with ``eta="earliest"`` (the paper's rule), ``T_a`` is the
     earliest such time (``min S`` when a conflict-free set fits it) and each UAV takes its
@@ -442,6 +474,7 @@ def decide(
     of avoiding shared nodes at any price. ``conflicts``, when given, replaces the shared
     nodes: ``conflicts[p, q]`` counts the conflicts of options ``p`` and ``q`` (numbered
     UAV by UAV, options in order) of two different UAVs (space-time separation).
+    ``hold_radius_km`` is the holding radius of options without a flight.
     """
     n = len(options)
     live = [i for i in range(n) if options[i]]
@@ -449,34 +482,28 @@ def decide(
         return _without_infeasible(live, options, speeds_mps, hold_radius_km, offsets_s,
                                    starts, targets, allow_hold, fuel_weight, eta, seeds,
                                    conflict_cost, conflicts)
-    direct, reach = _arrivals(options, speeds_mps, hold_radius_km, offsets_s, allow_hold)
+    flights = _flights(options, speeds_mps, hold_radius_km)
+    direct, reach = _arrivals(flights, offsets_s, allow_hold)
     windows = [union(w) for w in direct]
     common = _intersect_all(windows)
     reachable = _intersect_all([union([w for ws in r for w in ws]) for r in reach])
     if not reachable:
-        return _closest(options, speeds_mps, offsets_s, windows, common)
+        return _closest(options, flights, offsets_s, windows, common)
 
-    timing = _timing(options, speeds_mps, hold_radius_km, offsets_s, direct, reach,
-                     fuel_weight)
+    timing = _timing(options, flights, speeds_mps, offsets_s, direct, reach, fuel_weight)
 
-    def plan_at(i, a, t):
-        """(speed, hold or None) of option ``a`` of UAV ``i`` arriving at ``t``."""
-        o = options[i][a]
-        vmin, vmax = speeds_mps[i]
+    def plan_at(i, a, t) -> Timing:
+        """How option ``a`` of UAV ``i`` arrives at ``t``: directly or with holding loops."""
         flight = t - offsets_s[i]
         if _contains(*direct[i][a], t):
-            return min(max(o.length_km * 1000.0 / flight, vmin), vmax), None
-        return _hold_plan(o, vmin, vmax, hold_radius_km[i], flight)
+            return flights[i][a].speed_for(flight)
+        return flights[i][a].hold_for(flight)
 
     conf = _conflict_matrix(options, starts, targets) if conflicts is None else conflicts
     chosen, t = _search(timing, conf, reachable[0][0], earliest=eta == "earliest",
                         seeds=seeds, conflict_cost=conflict_cost)
-    speeds: list[float | None] = []
-    holds: list[tuple[int, float] | None] = []
-    for i, a in enumerate(chosen):
-        v, hold = plan_at(i, a, t)
-        speeds.append(v)
-        holds.append(hold)
+    timings = [plan_at(i, a, t) for i, a in enumerate(chosen)]
+    holds = [(x.hold_loops, x.hold_radius_km) if x.hold_loops else None for x in timings]
     pairs = []
     for i in range(n):
         for j in range(i + 1, n):
@@ -484,7 +511,8 @@ def decide(
             if k:
                 pairs.append((i, j, k))
     status = PlanStatus.HOLD if any(holds) else PlanStatus.OK
-    return Decision(status, t, list(chosen), speeds, holds, windows, common, pairs)
+    return Decision(status, t, list(chosen), [x.speed_mps for x in timings], holds, windows,
+                    common, pairs, timings)
 
 
 def _without_infeasible(live, options, speeds_mps, hold_radius_km, offsets_s, starts, targets,
@@ -494,7 +522,7 @@ def _without_infeasible(live, options, speeds_mps, hold_radius_km, offsets_s, st
     n = len(options)
     if not live:
         return Decision(PlanStatus.INFEASIBLE, None, [None] * n, [None] * n, [None] * n,
-                        [[] for _ in range(n)], [])
+                        [[] for _ in range(n)], [], timing=[None] * n)
 
     def pick(values):
         return [values[i] for i in live]
@@ -517,22 +545,26 @@ def _without_infeasible(live, options, speeds_mps, hold_radius_km, offsets_s, st
     return Decision(sub.status, sub.eta_s, spread(sub.choice, None),
                     spread(sub.speed_mps, None), spread(sub.hold, None),
                     spread(sub.windows, []), sub.common,
-                    [(live[i], live[j], k) for i, j, k in sub.conflicts])
+                    [(live[i], live[j], k) for i, j, k in sub.conflicts],
+                    spread(sub.timing, None))
 
 
-def _closest(options, speeds_mps, offsets_s, windows, common) -> Decision:
-    """No common arrival time: each UAV's cheapest candidate, timed to arrive as close
-    together as their windows allow (``eta_s`` stays ``None``)."""
-    chosen = [min(range(len(o)), key=lambda a, o=o: (o[a].cost, a)) for o in options]
-    w = [_window(options[i][a], *speeds_mps[i], offsets_s[i]) for i, a in enumerate(chosen)]
+def _closest(options, flights, offsets_s, windows, common) -> Decision:
+    """No common arrival time: each UAV's cheapest candidate (a flyable one if it has
+    one), timed to arrive as close together as their windows allow (``eta_s`` stays
+    ``None``)."""
+    chosen = [min(range(len(o)), key=lambda a, o=o: (not o[a].flyable, o[a].cost, a))
+              for o in options]
+    w = [_window(flights[i][a], offsets_s[i]) for i, a in enumerate(chosen)]
     lo, hi = max(x[0] for x in w), min(x[1] for x in w)
     target = 0.5 * (lo + hi)
-    speeds = []
+    timings = []
     for i, a in enumerate(chosen):
         t = min(max(target, w[i][0]), w[i][1])
-        speeds.append(options[i][a].length_km * 1000.0 / (t - offsets_s[i]))
-    return Decision(PlanStatus.NO_SIMULTANEOUS_ARRIVAL, None, chosen, speeds, [None] * len(options),
-                    windows, common)
+        timings.append(flights[i][a].speed_for(t - offsets_s[i]))
+    return Decision(PlanStatus.NO_SIMULTANEOUS_ARRIVAL, None, chosen,
+                    [x.speed_mps for x in timings], [None] * len(options), windows, common,
+                    timing=timings)
 
 
 def _intersect_all(lists: list[list[Interval]]) -> list[Interval]:

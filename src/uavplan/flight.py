@@ -5,13 +5,14 @@ A fixed-wing UAV in a coordinated level turn at speed ``v`` and bank ``phi`` fli
 circle of radius ``r = v^2 / (g tan(phi))`` with load factor ``n = 1 / cos(phi)``. With a
 bank limit, the least radius grows with the square of the speed: the speed the decider
 assigns (flown length / flight time) sets the radius of the corners, which sets the flown
-length. :class:`FlownPath` solves that circle exactly.
+length. :class:`FlownPath` solves that circle exactly; :class:`FixedLength` is the timing
+of a path whose length does not depend on the speed (turns of one radius).
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.optimize import brentq, minimize_scalar
@@ -20,6 +21,7 @@ from .smoothing import (
     Trajectory,
     _arc_gap_km,
     _cuts_threat,
+    _from_pieces,
     _point_segment_km,
     shortcut,
     smooth_path,
@@ -33,10 +35,12 @@ __all__ = [
     "Envelope",
     "envelope",
     "Timing",
+    "FixedLength",
     "FlownPath",
     "Unflyable",
     "Verdict",
     "verdict",
+    "flown_legs",
 ]
 
 #: Standard gravity (m/s^2).
@@ -155,6 +159,48 @@ class Timing:
     hold_radius_km: float = 0.0
 
 
+@dataclass(frozen=True)
+class FixedLength:
+    """The timing of a path flown ``flown_km`` long at every speed: turns of one radius
+    (``limit`` without a bank limit), holding loops of at least that radius.
+
+    Eq. 4's window ``[L / vmax, L / vmin]``, the speed ``L / T`` clamped to the range, and
+    holding loops that fill the time exactly: what :class:`FlownPath` answers without a
+    bank limit, and the decider's timing of a path it knows only by its length.
+    """
+
+    flown_km: float
+    limit: TurnLimit
+
+    def length_km(self, speed_mps: float | None = None) -> float:
+        """The flown length (the same at every speed)."""
+        return self.flown_km
+
+    def window_s(self) -> tuple[float, float]:
+        vmin, vmax = self.limit.speed_mps
+        m = self.flown_km * 1000.0
+        return m / vmax, m / vmin
+
+    def speed_for(self, flight_s: float) -> Timing:
+        vmin, vmax = self.limit.speed_mps
+        v = self.flown_km * 1000.0 / flight_s
+        return Timing(min(max(v, vmin), vmax), self.limit.min_radius_km)
+
+    def hold_from_s(self) -> float:
+        r = self.limit.min_radius_km
+        return (self.flown_km + 2.0 * math.pi * r) * 1000.0 / self.limit.speed_mps[1]
+
+    def hold_for(self, flight_s: float) -> Timing:
+        vmin, vmax = self.limit.speed_mps
+        r = self.limit.min_radius_km
+        length = self.flown_km
+        loop = 2.0 * math.pi * r
+        v = min(max(vmin, (length + loop) * 1000.0 / flight_s), vmax)
+        extra = v * flight_s / 1000.0 - length
+        loops = max(1, int(math.floor(extra / loop + 1e-12)))
+        return Timing(v, r, loops, extra / (2.0 * math.pi * loops))
+
+
 @dataclass(frozen=True, eq=False)
 class FlownPath:
     """The polyline a UAV flies for one candidate, and the timing it allows.
@@ -173,13 +219,15 @@ class FlownPath:
       just above the root, and the speed taken as ``L(v') / T``, so that speed x time is
       the flown length to rounding and no corner is tighter than the speed allows.
 
-    Without a bank limit the radius does not depend on the speed and every answer is the
-    fixed-radius one, with the same arithmetic.
+    Without a bank limit the radius does not depend on the speed and every answer is
+    :class:`FixedLength`'s. Lengths, the window and the first holding time are kept once
+    computed (the decider asks for them again each time it is called).
     """
 
     waypoints_km: np.ndarray
     kept: np.ndarray
     limit: TurnLimit
+    _memo: dict = field(default_factory=dict, repr=False)  # radius -> length, and answers
 
     @classmethod
     def plan(cls, waypoints_km, mesh, limit: TurnLimit, shortcuts: bool = True,
@@ -208,20 +256,28 @@ class FlownPath:
         return self._length_at(self.limit.radius_km(speed_mps))
 
     def _length_at(self, radius_km: float) -> float:
-        return smooth_path(self.corners_km, radius_km).length_km
+        known = self._memo.get(radius_km)
+        if known is None:
+            known = self._memo[radius_km] = smooth_path(self.corners_km, radius_km).length_km
+        return known
+
+    def _fixed(self) -> FixedLength:
+        return FixedLength(self.length_km(self.limit.speed_mps[0]), self.limit)
 
     def window_s(self) -> tuple[float, float]:
         """The flight times reachable without holding loops (Eq. 4 at ``L(v)``)."""
-        vmin, vmax = self.limit.speed_mps
-        return (self.length_km(vmax) * 1000.0 / vmax, self.length_km(vmin) * 1000.0 / vmin)
+        if "window" not in self._memo:
+            vmin, vmax = self.limit.speed_mps
+            self._memo["window"] = (self.length_km(vmax) * 1000.0 / vmax,
+                                     self.length_km(vmin) * 1000.0 / vmin)
+        return self._memo["window"]
 
     def speed_for(self, flight_s: float) -> Timing:
         """The speed (and corner radius) that flies the path in ``flight_s``, clamped to the
         speed range when ``flight_s`` is outside :meth:`window_s`."""
-        vmin, vmax = self.limit.speed_mps
         if not self.limit.speed_dependent:
-            v = self.length_km(vmin) * 1000.0 / flight_s
-            return Timing(min(max(v, vmin), vmax), self.limit.min_radius_km)
+            return self._fixed().speed_for(flight_s)
+        vmin, vmax = self.limit.speed_mps
 
         def excess(v):  # v T - L(v), metres: increasing
             return v * flight_s - self.length_km(v) * 1000.0
@@ -244,32 +300,30 @@ class FlownPath:
         vmin, vmax = self.limit.speed_mps
         if not self.limit.speed_dependent or vmin == vmax:
             return vmax
-        best = minimize_scalar(self._hold_time, bounds=(vmin, vmax), method="bounded",
-                               options={"xatol": 1e-9}).x
-        return min((vmin, float(best), vmax), key=self._hold_time)
+        if "fastest_hold" not in self._memo:
+            best = minimize_scalar(self._hold_time, bounds=(vmin, vmax), method="bounded",
+                                   options={"xatol": 1e-9}).x
+            self._memo["fastest_hold"] = min((vmin, float(best), vmax), key=self._hold_time)
+        return self._memo["fastest_hold"]
 
     def hold_from_s(self) -> float:
         """The earliest flight time with one holding loop (radius ``r(v)`` at its speed); every
         later time can be flown with whole loops."""
         if not self.limit.speed_dependent:
-            r = self.limit.min_radius_km
-            return (self.length_km(self.limit.speed_mps[1]) + 2.0 * math.pi * r) * 1000.0 \
-                / self.limit.speed_mps[1]
-        return self._hold_time(self._fastest_hold())
+            return self._fixed().hold_from_s()
+        if "hold_from" not in self._memo:
+            self._memo["hold_from"] = self._hold_time(self._fastest_hold())
+        return self._memo["hold_from"]
 
     def hold_for(self, flight_s: float) -> Timing:
         """Speed, corner radius and holding loops that fill ``flight_s`` exactly (at least
-        :meth:`hold_from_s`): the slowest speed that leaves room for one loop of ``r(v)``,
-        then as many whole loops as fit, widened to use up the time exactly."""
-        vmin, vmax = self.limit.speed_mps
+        :meth:`hold_from_s`, or below it by no more than the decider's tolerance of
+        ``1e-9`` relative, which the fastest holding speed absorbs): the slowest speed that
+        leaves room for one loop of ``r(v)``, then as many whole loops as fit, widened to
+        use up the time exactly."""
         if not self.limit.speed_dependent:
-            r = self.limit.min_radius_km
-            length = self.length_km(vmin)
-            loop = 2.0 * math.pi * r
-            v = min(max(vmin, (length + loop) * 1000.0 / flight_s), vmax)
-            extra = v * flight_s / 1000.0 - length
-            loops = max(1, int(math.floor(extra / loop + 1e-12)))
-            return Timing(v, r, loops, extra / (2.0 * math.pi * loops))
+            return self._fixed().hold_for(flight_s)
+        vmin = self.limit.speed_mps[0]
 
         def room(v):  # metres left beyond the path and one loop of r(v)
             return v * flight_s - self._hold_time(v) * v
@@ -278,8 +332,10 @@ class FlownPath:
         if room(vmin) >= 0.0:
             v = vmin
         elif room(fastest) < 0.0:
-            raise ValueError(f"{flight_s} s is earlier than the first holding time "
-                             f"{self.hold_from_s()} s")
+            if flight_s < self.hold_from_s() * (1.0 - 1e-9):
+                raise ValueError(f"{flight_s} s is earlier than the first holding time "
+                                 f"{self.hold_from_s()} s")
+            v = fastest
         else:
             v = _just_above(brentq(room, vmin, fastest, xtol=1e-10, rtol=1e-14), room, fastest)
         r = self.limit.radius_km(v)
@@ -368,6 +424,9 @@ def verdict(traj: Trajectory, speed_mps, limit: TurnLimit, threats=()) -> Verdic
     that the corner it rounds (the two tangent stretches) keeps out of.
     """
     v = _piece_speeds(traj, speed_mps)
+    threats = list(threats)
+    centre = np.array([(t.x_km, t.y_km) for t in threats], dtype=float).reshape(-1, 2)
+    reach = np.array([t.radius_km for t in threats], dtype=float)
     problems = []
     for k in np.flatnonzero(traj.pieces[:, 0] == _ARC):
         piece = traj.pieces[k]
@@ -382,7 +441,12 @@ def verdict(traj: Trajectory, speed_mps, limit: TurnLimit, threats=()) -> Verdic
             problems.append(Unflyable(where, "radius", r, speed, bank_deg(speed, r)))
         if loop:
             continue
-        for i, t in enumerate(threats):
+        # the arc lies in the triangle of its corner and tangent points, within its
+        # tangent length of the corner: only threats that reach that far can meet it
+        tangent = r * math.tan(min(abs(sweep), math.pi - 1e-6) / 2.0)
+        near = np.hypot(*(centre - corner).T) < reach + tangent * (1.0 + 1e-9) + 1e-12
+        for i in np.flatnonzero(near):
+            t = threats[i]
             if _arc_gap_km(t.x_km, t.y_km, a[0], a[1], c[0], c[1], r, sweep) >= t.radius_km:
                 continue
             if (_point_segment_km(t.x_km, t.y_km, a[0], a[1], corner[0], corner[1])
@@ -391,5 +455,23 @@ def verdict(traj: Trajectory, speed_mps, limit: TurnLimit, threats=()) -> Verdic
                 continue
             clear = _clear_radius_km(a, corner, b, r, sweep, t)
             problems.append(Unflyable(where, "threat", r, speed,
-                                      bank_deg(speed, clear) if clear > 0 else 90.0, i))
+                                      bank_deg(speed, clear) if clear > 0 else 90.0, int(i)))
     return Verdict(not problems, tuple(problems))
+
+
+def flown_legs(legs, end_s: float) -> tuple[Trajectory, np.ndarray]:
+    """What a mission's legs flew, as one trajectory and the speed of each of its pieces.
+
+    ``legs`` (each with ``t0_s``, ``trajectory`` and ``speed_mps``, in time order) are
+    flown one after the other: each up to the start of the next (a replan switches where
+    a line begins, so whole pieces are flown), the last up to ``end_s``. For
+    :func:`envelope` and :func:`verdict` of a flight made of several plans.
+    """
+    parts, speeds = [], []
+    for k, leg in enumerate(legs):
+        stop_s = legs[k + 1].t0_s if k + 1 < len(legs) else end_s
+        s_stop = (stop_s - leg.t0_s) * leg.speed_mps / 1000.0
+        n = max(int(np.count_nonzero(leg.trajectory.cum_km[:-1] < s_stop - 1e-12)), 1)
+        parts.append(leg.trajectory.pieces[:n])
+        speeds.append(np.full(n, float(leg.speed_mps)))
+    return _from_pieces(np.concatenate(parts)), np.concatenate(speeds)

@@ -9,6 +9,7 @@ import numpy as np
 from numba import njit
 
 from .costing import eq3, keep_out_share
+from .flight import TurnLimit
 from .threats import SAMPLE_T, ThreatDisc, threat_density
 
 __all__ = ["DIRS", "DIR_OF", "Mesh", "turn_steps", "allowed_turn", "step_dir"]
@@ -99,10 +100,11 @@ class Mesh:
 
         The keep-out margin is how far the smoother's arcs can cut a corner: a fillet of
         radius ``r`` at a turn of ``max_turn_deg`` comes ``r (1 / cos(turn / 2) - 1)``
-        closer to a threat inside the turn than the corner node.
+        closer to a threat inside the turn than the corner node; ``r`` is the largest turn
+        radius a UAV may fly (at its top speed, with a bank limit).
         """
         threats = scenario.all_threats() if include_popups else scenario.threats
-        r = max(u.min_turn_radius_km for u in scenario.uavs)
+        r = max(TurnLimit.of(u).planning_radius_km for u in scenario.uavs)
         half = np.radians(scenario.planner.max_turn_deg) / 2.0
         margin = r * (1.0 / np.cos(min(half, np.radians(80.0))) - 1.0)
         return cls(

@@ -28,6 +28,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .flight import FlownPath, TurnLimit, envelope, flown_legs, verdict
 from .mesh import Mesh
 from .planners import Planner, make_planner
 from .planning import Departure, plan_team
@@ -125,11 +126,13 @@ def _remaining(uav: _Flight, t: float, step_km: float = 0.1) -> np.ndarray:
 
 @dataclass(frozen=True, eq=False)
 class _Leg(Leg):
-    """A leg as the mission flies it: also its plan's mesh nodes and waypoints and the
-    heading into its first node, from which a divert node is found."""
+    """A leg as the mission flies it: also its plan's mesh nodes, the flight whose corners
+    its trajectory rounds (``flight.kept`` index the plan's waypoints, which are the
+    points before the first node, the nodes, then the exact target if it is not a node),
+    and the heading into its first node, from which a divert node is found."""
 
     nodes: np.ndarray | None = None
-    waypoints_km: np.ndarray | None = None
+    flight: FlownPath | None = None
     heading0: int = -1  # heading into nodes[0] (-1 unknown)
 
 
@@ -159,7 +162,15 @@ class _Flight:
 
 
 def _departure(uav: _Flight, t: float, mesh: Mesh) -> tuple[Departure, float]:
-    """Where UAV's new plan begins if the team replans at ``t``: (departure, switch time)."""
+    """Where UAV's new plan begins if the team replans at ``t``: (departure, switch time).
+
+    The UAV flies the corners of its flight, which skip the mesh nodes its shortcuts cut
+    off. A node that is a corner is reached on the trajectory; one that is not is reached
+    from the point of the flown polyline nearest to it, which the new plan passes first.
+    Its heading there is the direction of the stretch it arrives on, rounded to the nearest
+    mesh direction (the new plan keeps the leg it is flying as it is, so the rounding bends
+    nothing the UAV flies).
+    """
     leg = uav.leg_at(t)
     traj = leg.trajectory
     s = float(np.clip(leg.s_at(t), 0.0, traj.length_km))
@@ -168,31 +179,53 @@ def _departure(uav: _Flight, t: float, mesh: Mesh) -> tuple[Departure, float]:
         s = float(traj.cum_km[k + 1])
     t_sw = leg.t0_s + s * 1000.0 / leg.speed_mps
     p_sw = traj.at(s)
-    # where p_sw lies along the waypoint polyline
-    wp = leg.waypoints_km
-    seg = np.diff(wp, axis=0)
-    seg_len = np.hypot(*seg.T)
-    rel = p_sw - wp[:-1]
-    u = np.clip(np.sum(rel * seg, axis=1) / np.maximum(seg_len**2, 1e-300), 0.0, 1.0)
-    dist = np.hypot(*(wp[:-1] + u[:, None] * seg - p_sw).T)
-    j = int(np.argmin(dist))
-    along = np.concatenate([[0.0], np.cumsum(seg_len)])
-    pos = along[j] + u[j] * seg_len[j]
-    # the plan's nodes ahead of p_sw, and the first of them outside every known threat
-    node_pts = mesh.xy(leg.nodes)
-    first = len(wp) - len(leg.nodes) - (0 if np.allclose(wp[-1], node_pts[-1]) else 1)
+    wp = leg.flight.corners_km
+    along = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(wp, axis=0).T))])
+    j, pos, _ = _on_polyline(wp, along, p_sw)
+    # each node of the plan: where along the corners the UAV comes to it, and from where
+    node_pts = mesh.xy(leg.nodes).astype(float)
+    first = len(leg.flight.waypoints_km) - len(leg.nodes) - (
+        0 if np.allclose(leg.flight.waypoints_km[-1], node_pts[-1]) else 1)
+    corner_of = {int(w): c for c, w in enumerate(leg.flight.kept)}
+    reach = []  # (along, corner before it, point it is left from or None)
+    for i, q in enumerate(node_pts):
+        c = corner_of.get(first + i)
+        if c is not None:
+            reach.append((along[c], c - 1, None))
+        else:
+            m, at, point = _on_polyline(wp, along, q)
+            reach.append((at, m, point))
     # at least half a mesh step ahead, so that there is time to replan on the way
-    ahead = [i for i in range(len(leg.nodes)) if along[first + i] > pos + 0.5 * mesh.spacing_km]
+    ahead = [i for i in range(len(leg.nodes)) if reach[i][0] > pos + 0.5 * mesh.spacing_km]
     if not ahead:
         ahead = [len(leg.nodes) - 1]
     inside = mesh.in_threat(node_pts[ahead, 0], node_pts[ahead, 1])
     i = ahead[int(np.argmin(inside))] if not inside.all() else ahead[0]
     node = int(leg.nodes[i])
-    heading = mesh.direction(int(leg.nodes[i - 1]), node) if i > 0 else leg.heading0
-    prefix = [tuple(p_sw)] + [tuple(q) for q in wp[j + 1 : first + i]]
+    at, m, point = reach[i]
+    if i == 0 and point is None:
+        heading = leg.heading0
+    else:
+        dx, dy = wp[m + 1] - wp[m]
+        heading = int(np.rint(math.atan2(dy, dx) / (math.pi / 4.0))) % 8
+    prefix = [tuple(p_sw)] + [tuple(q) for q in wp[j + 1 : m + 1]]
+    if point is not None and np.hypot(*(point - node_pts[i])) > 1e-9:
+        prefix.append(tuple(point))
+        at += float(np.hypot(*(point - node_pts[i])))
     # when the UAV reaches the divert node on its old route: the replanning deadline
-    reach_s = t_sw + (along[first + i] - pos) * 1000.0 / leg.speed_mps
+    reach_s = t_sw + (at - pos) * 1000.0 / leg.speed_mps
     return Departure(node, heading, tuple(prefix), t_sw), reach_s
+
+
+def _on_polyline(wp: np.ndarray, along: np.ndarray, q: np.ndarray):
+    """The point of the polyline ``wp`` nearest to ``q``: the segment it lies on, its arc
+    length (``along`` holds the corners') and the point."""
+    seg = np.diff(wp, axis=0)
+    seg_len = np.hypot(*seg.T)
+    u = np.clip(np.sum((q - wp[:-1]) * seg, axis=1) / np.maximum(seg_len**2, 1e-300), 0.0, 1.0)
+    foot = wp[:-1] + u[:, None] * seg
+    m = int(np.argmin(np.hypot(*(foot - q).T)))
+    return m, along[m] + u[m] * seg_len[m], foot[m]
 
 
 class _MissionRun:
@@ -231,14 +264,13 @@ class _MissionRun:
             if u.trajectory is None or not u.speed_mps:
                 start = self.by_id[u.id].start_km
                 state = _Flight(u.id, [_Leg(0.0, smooth_path([start], 1.0), 1.0,
-                                            np.array([self.mesh.node_at(*start)]),
-                                            np.array([start]), -1)])
+                                            np.array([self.mesh.node_at(*start)]), None, -1)])
                 state.aborted = True
                 self.events.append(Event(0.0, EventKind.ABORT, u.id, None, None, None,
                                          f"no plan at the start: {u.status}"))
             else:
                 state = _Flight(u.id, [_Leg(u.departure_s, u.trajectory, u.speed_mps,
-                                            u.chosen.nodes, u.chosen.waypoints_km,
+                                            u.chosen.nodes, u.chosen.flight,
                                             u.start_heading)])
             self.flights.append(state)
         self.eta_s = pre.eta_s
@@ -269,7 +301,7 @@ class _MissionRun:
                 continue
             x.legs = [leg for leg in x.legs if leg.t0_s <= t + 1e-12]
             x.legs.append(_Leg(dep.offset_s, up.trajectory, up.speed_mps, up.chosen.nodes,
-                               up.chosen.waypoints_km, dep.heading))
+                               up.chosen.flight, dep.heading))
         detail = (f"{cause} of threat{'s' if len(hit) > 1 else ''} "
                   f"{', '.join(map(str, hit))}: team replans, status {plan.status}")
         inside = [x.id for x in flying if self.mesh.in_threat(*x.position(t))]
@@ -407,6 +439,7 @@ class _MissionRun:
             track = np.array(x.track)
             radii = [r for leg in x.legs for r in [leg.trajectory.min_radius_km]
                      if r is not None]
+            flown, speeds = flown_legs(x.legs, float(track[-1, 0]))
             flights.append(Flight(
                 id=x.id,
                 status=FlightStatus.ARRIVED if x.arrival_s is not None else FlightStatus.ABORTED,
@@ -415,6 +448,8 @@ class _MissionRun:
                 threat_flown=self._threat_flown(track),
                 min_turn_radius_km=min(radii) if radii else None,
                 legs=tuple(x.legs),
+                envelope=envelope(flown, speeds),
+                verdict=verdict(flown, speeds, TurnLimit.of(self.by_id[x.id])),
             ))
         arrivals = [x.arrival_s for x in self.flights if x.arrival_s is not None]
         world = self.world

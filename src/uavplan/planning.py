@@ -1,10 +1,12 @@
 """The wiring of a team plan: query -> planner -> candidates -> decider -> repair -> plan.
 
 ``plan_team`` is to uavplan what ``minimize`` is to pymoo: it builds the query from the
-scenario, hands it to a planner (:mod:`uavplan.planners`), costs and smooths the
+scenario, hands it to a planner (:mod:`uavplan.planners`), costs and shortcuts the
 candidates (:mod:`uavplan.candidates`), lets the coordination decider choose the ETA and
 the speeds (:mod:`uavplan.coordination`), repairs conflicts when the planner asks for it
-(:mod:`uavplan.repair`), and wraps the answer in a :class:`~uavplan.results.TeamPlan`.
+(:mod:`uavplan.repair`), flies each choice at its timing (:mod:`uavplan.flight`: corners
+at the radius of the speed, holding loops) and wraps the answer in a
+:class:`~uavplan.results.TeamPlan`.
 """
 
 from __future__ import annotations
@@ -17,12 +19,13 @@ import numpy as np
 
 from .candidates import CandidateSets, make_candidate
 from .coordination import Decision, decide, team_conflicts
+from .flight import FlownPath, Timing, TurnLimit, envelope, verdict
 from .mesh import Mesh, turn_steps
 from .planners import Planner, PlannerResult, Query, make_planner
 from .repair import repair_conflicts
 from .results import TeamPlan, UavPlan
 from .scenario import Scenario, Uav
-from .smoothing import smooth_path
+from .smoothing import flown_cost
 from .statuses import PlannerStatus, PlanStatus
 from .stop import within
 from .threats import segment_threat_cost
@@ -51,15 +54,15 @@ class Departure:
 HOLD_SAMPLES = 72
 
 
-def _held_trajectory(mesh: Mesh, waypoints_km, min_radius_km: float, loops: int,
-                     radius_km: float) -> tuple:
-    """The trajectory of a UAV that flies ``loops`` holding loops first, and which way
-    round: counter-clockwise unless the clockwise circle crosses less threat (Eq. 2, the
-    mesh's threats). Returns ``(trajectory, clockwise, threat of one loop)``."""
+def _held_trajectory(mesh: Mesh, flight: FlownPath, timing: Timing) -> tuple:
+    """The trajectory of a UAV that flies ``flight`` with the holding loops of ``timing``
+    first, and which way round: counter-clockwise unless the clockwise circle crosses less
+    threat (Eq. 2, the mesh's threats). Returns ``(trajectory, clockwise, threat of one
+    loop)``."""
     best = None
     for clockwise in (False, True):
-        traj = smooth_path(waypoints_km, min_radius_km, loops, radius_km, clockwise)
-        pts = traj.at(np.linspace(0.0, 2.0 * np.pi * radius_km, HOLD_SAMPLES + 1))
+        traj = flight.trajectory(timing, clockwise)
+        pts = traj.at(np.linspace(0.0, 2.0 * np.pi * timing.hold_radius_km, HOLD_SAMPLES + 1))
         threat = float(segment_threat_cost(pts[:-1], pts[1:], mesh.threats).sum())
         if best is None or threat < best[2]:
             best = (traj, clockwise, threat)
@@ -79,7 +82,8 @@ def _planner_of(scenario: Scenario, algorithm: str | None, planner, colonies) ->
 def _uav_plans(mesh, uavs, departures, cands, decision: Decision, found: PlannerResult,
                notes: list[str]) -> list[UavPlan]:
     """Each UAV's plan from the decision: its status, its flown trajectory (holding loops,
-    on the side that crosses less threat, then the chosen path) and its timing."""
+    on the side that crosses less threat, then the chosen path with corners at the radius
+    of its speed), its timing, and what that trajectory costs and asks of the aircraft."""
     timed_out = found.status == PlannerStatus.TIMEOUT
     plans = []
     for i, u in enumerate(uavs):
@@ -94,17 +98,27 @@ def _uav_plans(mesh, uavs, departures, cands, decision: Decision, found: Planner
             status = PlanStatus.TIMEOUT
         traj = None
         hold = None
+        timing = decision.timing[i]
         if chosen is not None:
             traj = chosen.trajectory
-            if decision.hold[i] is not None:
-                loops, radius = decision.hold[i]
-                traj, clockwise, threat = _held_trajectory(
-                    mesh, chosen.waypoints_km, u.min_turn_radius_km, loops, radius)
+            if timing is not None and timing.hold_loops:
+                traj, clockwise, threat = _held_trajectory(mesh, chosen.flight, timing)
                 if threat > 0:
                     notes.append(f"{u.id}: its holding loop passes through a threat either "
                                  "way round")
-                hold = (loops, radius, clockwise)
+                hold = (timing.hold_loops, timing.hold_radius_km, clockwise)
+            elif timing is not None:
+                traj = chosen.flight.trajectory(timing)
         speed = decision.speed_mps[i]
+        shape = judged = None
+        if traj is not None and speed:
+            limit = TurnLimit.of(u)
+            shape = envelope(traj, speed)
+            judged = verdict(traj, speed, limit, mesh.threats)
+            # without a bank limit the radius is the smoother's setting, as it always was
+            if not judged.flyable and limit.speed_dependent and status in (
+                    PlanStatus.OK, PlanStatus.HOLD, PlanStatus.TIMEOUT):
+                status = PlanStatus.UNFLYABLE
         if decision.eta_s is not None or traj is None or not speed:
             arrival = decision.eta_s
         else:
@@ -124,6 +138,9 @@ def _uav_plans(mesh, uavs, departures, cands, decision: Decision, found: Planner
                 start_heading=departures[i].heading,
                 speed_range_mps=tuple(u.speed_mps),
                 dead_ants=found.dead_ants[i],
+                flown_cost=flown_cost(traj, mesh) if traj is not None else None,
+                envelope=shape,
+                verdict=judged,
             )
         )
     return plans
@@ -131,12 +148,15 @@ def _uav_plans(mesh, uavs, departures, cands, decision: Decision, found: Planner
 
 def _team_status(decision: Decision, plans: list[UavPlan], timed_out: bool) -> PlanStatus:
     """The team's status: the decider's (holding loops count as ok), then infeasible if a
-    UAV has no path, then timeout if the planner ran out of time."""
+    UAV has no path, then unflyable if a UAV cannot fly its trajectory, then timeout if the
+    planner ran out of time."""
     status = PlanStatus(decision.status)
     if status == PlanStatus.HOLD:
         status = PlanStatus.OK
     if any(u.status == PlanStatus.INFEASIBLE for u in plans):
         status = PlanStatus.INFEASIBLE
+    if status == PlanStatus.OK and any(u.status == PlanStatus.UNFLYABLE for u in plans):
+        status = PlanStatus.UNFLYABLE
     if timed_out and status == PlanStatus.OK:
         status = PlanStatus.TIMEOUT
     return status
@@ -155,7 +175,21 @@ def _team_notes(decision: Decision, plans: list[UavPlan]) -> list[str]:
                          "of its path is inside one")
         if u.status == PlanStatus.INFEASIBLE:
             notes.append(f"{u.id} has no path to its target")
+        if u.status == PlanStatus.UNFLYABLE:
+            notes.append(_unflyable_note(u))
     return notes
+
+
+def _unflyable_note(u: UavPlan) -> str:
+    """Where a UAV cannot fly its trajectory, and the bank it would need."""
+    worst = max(u.verdict.problems, key=lambda p: p.needed_bank_deg)
+    x, y = worst.corner_km
+    why = ("an arc cuts into a threat its corner avoids" if worst.reason == "threat"
+           else f"a turn of {worst.radius_km:.3f} km")
+    more = len(u.verdict.problems) - 1
+    return (f"{u.id} cannot fly its trajectory: at ({x:.2f}, {y:.2f}) km {why} at "
+            f"{worst.speed_mps:.1f} m/s needs {worst.needed_bank_deg:.1f}° of bank"
+            + (f" ({more} more such turn{'s' if more > 1 else ''})" if more else ""))
 
 
 def plan_team(
@@ -171,7 +205,8 @@ def plan_team(
     allow_hold: bool | None = None,
     colonies=None,
 ) -> TeamPlan:
-    """Plan the team: candidate paths, smoothing, then one ETA and a speed per UAV.
+    """Plan the team: candidate paths, shortcuts, then one ETA and a speed per UAV, and the
+    trajectories flown at those speeds.
 
     Parameters
     ----------
@@ -213,7 +248,8 @@ def plan_team(
     )
     found = planner.plan(query, np.random.default_rng(seed), stop)
     cands = CandidateSets(mesh, found.paths, [d.prefix_km for d in departures],
-                          [u.target_km for u in uavs], [u.min_turn_radius_km for u in uavs])
+                          [u.target_km for u in uavs], [TurnLimit.of(u) for u in uavs],
+                          p.shortcut, [d.heading >= 0 for d in departures])
 
     def decide_now(seeds) -> Decision:
         return decide(

@@ -13,10 +13,11 @@ from typing import TYPE_CHECKING, NamedTuple
 import numpy as np
 
 from .costing import eq3
-from .smoothing import Trajectory
+from .smoothing import FlownCost, Trajectory
 from .statuses import EventKind, FlightStatus, MissionStatus, PlannerStatus, PlanStatus
 
 if TYPE_CHECKING:
+    from .flight import Envelope, FlownPath, Verdict
     from .scenario import Scenario
 
 __all__ = ["Candidate", "UavPlan", "TeamPlan", "Event", "Leg", "Flight", "ThreatRecord",
@@ -33,7 +34,16 @@ SAMPLE_KM = 0.1
 
 @dataclass(frozen=True, eq=False)
 class Candidate:
-    """One candidate path: mesh nodes, waypoints (exact ends kept), length and cost."""
+    """One candidate path: mesh nodes, waypoints (exact ends kept), length and cost, and
+    how it is flown.
+
+    ``length_km``, ``cost``, ``threat``, ``inside_km`` and ``penalty`` are the mesh path's.
+    ``flight`` is the polyline flown (shortcut or not) and its timing; ``trajectory`` is
+    that flight at the UAV's top speed; ``flyable`` its verdict with a bank limit (then
+    flyable at every speed of the range; always true without one); and
+    ``flown_planning_cost`` its planning cost on the flown geometry when the flight is
+    shortcut (``None`` otherwise).
+    """
 
     nodes: np.ndarray
     waypoints_km: np.ndarray
@@ -43,11 +53,22 @@ class Candidate:
     trajectory: Trajectory
     inside_km: float = 0.0  # length of edges that pass inside a threat
     penalty: float = 0.0  # the keep-out term of the path (see Mesh)
+    flight: FlownPath | None = None
+    flyable: bool = True
+    flown_planning_cost: float | None = None
 
     @property
     def planning_cost(self) -> float:
-        """The cost the planners and the decider rank by: Eq. 3 plus the keep-out term."""
+        """The cost the planners rank by: Eq. 3 plus the keep-out term, of the mesh path."""
         return self.cost + self.penalty
+
+    @property
+    def ranking_cost(self) -> float:
+        """The cost the decider ranks by: the planning cost of what is flown, that is of the
+        shortcut trajectory when there is one, else of the mesh path (which is then the
+        polyline flown)."""
+        return self.planning_cost if self.flown_planning_cost is None \
+            else self.flown_planning_cost
 
     @property
     def fuel(self) -> float:
@@ -59,10 +80,13 @@ class UavPlan:
     """The plan of one UAV.
 
     ``status`` is ``OK``, ``HOLD`` (flies holding loops first), ``TIMEOUT`` (planning hit
-    its deadline; best path so far), ``NO_SIMULTANEOUS_ARRIVAL`` or ``INFEASIBLE`` (no path
-    to the target). ``departure_s`` is the mission time at which
+    its deadline; best path so far), ``NO_SIMULTANEOUS_ARRIVAL``, ``INFEASIBLE`` (no path
+    to the target) or ``UNFLYABLE`` (its trajectory needs tighter turns than it can fly:
+    ``verdict`` says where). ``departure_s`` is the mission time at which
     the UAV starts this plan; ``speed_mps * (arrival_s - departure_s)`` is the flown
-    (smoothed, holding loops included) length.
+    (smoothed, holding loops included) length. ``flown_cost`` is Eq. 3 on the flown
+    trajectory (holding loops included), ``envelope`` the bank, load factor and radius it
+    needs at ``speed_mps`` and ``verdict`` whether the UAV can fly it.
     """
 
     id: str
@@ -78,16 +102,19 @@ class UavPlan:
     start_heading: int
     speed_range_mps: tuple[float, float] = (0.0, 0.0)
     dead_ants: int = 0
+    flown_cost: FlownCost | None = None
+    envelope: Envelope | None = None
+    verdict: Verdict | None = None
 
     def window_s(self, c: Candidate) -> tuple[float, float]:
-        """When candidate ``c`` can arrive flown without holding loops (Eq. 4)."""
-        m = c.trajectory.length_km * 1000.0
-        vmin, vmax = self.speed_range_mps
-        return self.departure_s + m / vmax, self.departure_s + m / vmin
+        """When candidate ``c`` can arrive flown without holding loops (Eq. 4 on its flight)."""
+        lo, hi = c.flight.window_s()
+        return self.departure_s + lo, self.departure_s + hi
 
     def to_dict(self, threat_weight: float) -> dict:
         c = self.chosen
         traj = self.trajectory
+        flown = self.flown_cost
         return {
             "id": self.id,
             "status": self.status,
@@ -110,13 +137,31 @@ class UavPlan:
                  "window_s": list(self.window_s(k)), "chosen": k is c}
                 for k in self.candidates
             ],
+            "corners_km": c.flight.corners_km.tolist() if c and c.flight else [],
+            "flown_cost": {"total": flown.total, "threat": flown.threat, "fuel": flown.fuel}
+            if flown else None,
             "smoothed_km": traj.sample(SAMPLE_KM).tolist() if traj else [],
             "min_turn_radius_km": traj.min_radius_km if traj else None,
+            **_flyability(self.envelope, self.verdict),
             "hold": {"loops": self.hold[0], "radius_km": self.hold[1],
                      "clockwise": self.hold[2]} if self.hold else None,
             "arrival_windows_s": [list(w) for w in self.windows_s],
             "dead_ants": self.dead_ants,
         }
+
+
+def _flyability(envelope: Envelope | None, verdict: Verdict | None) -> dict:
+    """The bank and load factor a trajectory needs, whether it is flyable and, where it is
+    not, what it would need (``unflyable``: one item per turn)."""
+    return {
+        "max_bank_deg_flown": envelope.max_bank_deg_flown if envelope else None,
+        "max_load_factor": envelope.max_load_factor if envelope else None,
+        "flyable": verdict.flyable if verdict else None,
+        "unflyable": [{"corner_km": list(p.corner_km), "reason": p.reason,
+                       "radius_km": p.radius_km, "speed_mps": p.speed_mps,
+                       "needed_bank_deg": p.needed_bank_deg, "threat": p.threat}
+                      for p in verdict.problems] if verdict else [],
+    }
 
 
 @dataclass(frozen=True, eq=False)
@@ -205,7 +250,9 @@ class Leg:
 class Flight:
     """What one UAV flew in a mission: its track every ``dt_s`` (``[t_s, x_km, y_km,
     speed_mps]`` rows), how it ended, the threat cost flown, and the legs it flew (each
-    replan starts a new one), from which :meth:`position` is exact."""
+    replan starts a new one), from which :meth:`position` is exact. ``envelope`` and
+    ``verdict`` are those of the stretches of the legs it flew, each at its speed (the
+    turn radius against its speed; the threats are the plans' to judge)."""
 
     id: str
     status: FlightStatus
@@ -214,6 +261,8 @@ class Flight:
     threat_flown: float
     min_turn_radius_km: float | None
     legs: tuple[Leg, ...]
+    envelope: Envelope | None = None
+    verdict: Verdict | None = None
 
     def position(self, t_s: float) -> np.ndarray:
         """Where the UAV was at mission time ``t_s`` (km)."""
@@ -228,6 +277,7 @@ class Flight:
             "arrival_s": self.arrival_s,
             "threat_flown": self.threat_flown,
             "min_turn_radius_km": self.min_turn_radius_km,
+            **_flyability(self.envelope, self.verdict),
         }
 
 

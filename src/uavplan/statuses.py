@@ -17,7 +17,10 @@ class PlanStatus(StrEnum):
     ``HOLD`` is a UAV's only (it flies holding loops to arrive with the others; the team
     is then ``OK``, with a note). ``TIMEOUT``: planning met its deadline and gives the best
     plan found so far. ``NO_SIMULTANEOUS_ARRIVAL``: no common arrival time exists (no ETA).
-    ``INFEASIBLE``: some UAV has no path to its target.
+    ``INFEASIBLE``: some UAV has no path to its target. ``UNFLYABLE``: the team arrives
+    together, but no set of candidates lets every UAV fly its turns (radius at least
+    ``r(v)`` at its speed, no arc into a threat its corner avoids); the UAVs whose
+    trajectories cannot be flown have this status too.
     """
 
     OK = "ok"
@@ -25,6 +28,7 @@ class PlanStatus(StrEnum):
     TIMEOUT = "timeout"
     NO_SIMULTANEOUS_ARRIVAL = "no_simultaneous_arrival"
     INFEASIBLE = "infeasible"
+    UNFLYABLE = "unflyable"
 
 
 class PlannerStatus(StrEnum):
