@@ -855,3 +855,43 @@ def turn_envelope(traj, speed_of_s, step_km: float):
             best_r = min(best_r, r)
             best_bank = max(best_bank, math.degrees(math.atan(v * v / (9.80665 * r * 1000))))
     return best_bank, (best_r if math.isfinite(best_r) else None)
+
+
+def trajectory_polyline(pieces, chords_per_radian: float = 8.0) -> np.ndarray:
+    """A trajectory's lines as they are and its arcs as equal chords of at most
+    ``1 / chords_per_radian`` of their radius, one piece at a time."""
+    out = [np.asarray(pieces[0, 1:3], dtype=float)]
+    for kind, x0, y0, a, b, r, sweep in pieces:
+        if kind != ARC:
+            out.append(np.array([a, b]))
+            continue
+        n = max(math.ceil(abs(sweep) * chords_per_radian), 1)
+        start = math.atan2(y0 - b, x0 - a)
+        for j in range(1, n + 1):
+            ang = start + sweep * j / n
+            out.append(np.array([a + r * math.cos(ang), b + r * math.sin(ang)]))
+    return np.array(out)
+
+
+def turn_screen(arcs, need, threats, rtol):
+    """Per arc ``(kind, x0, y0, cx, cy, r, sweep)``: tighter than its least radius
+    ``need``? and the threats ``(x, y, radius)`` within its tangent length of its corner
+    (the point where the tangents at its two ends meet); none for a full loop."""
+    tight, near = [], []
+    for (_, x0, y0, cx, cy, r, sweep), least in zip(arcs, need, strict=True):
+        tight.append(r < least * (1.0 - rtol))
+        if abs(sweep) >= 2.0 * math.pi - 1e-9:
+            near.append([False] * len(threats))
+            continue
+        start = math.atan2(y0 - cy, x0 - cx)
+        end = start + sweep
+        b = (cx + r * math.cos(end), cy + r * math.sin(end))
+        # the tangents at a and b meet on the bisector, r / cos(sweep / 2) from the centre
+        mid = start + sweep / 2.0
+        corner = (cx + r / math.cos(sweep / 2.0) * math.cos(mid),
+                  cy + r / math.cos(sweep / 2.0) * math.sin(mid))
+        tangent = math.dist(corner, (x0, y0))
+        assert math.isclose(tangent, math.dist(corner, b), rel_tol=1e-6, abs_tol=1e-9)
+        near.append([math.dist(corner, (tx, ty)) < tr + tangent for tx, ty, tr in threats])
+    return np.array(tight, dtype=bool), np.array(near, dtype=bool).reshape(len(arcs),
+                                                                          len(threats))

@@ -15,7 +15,8 @@ SPEEDS = (200.0, 300.0)
 
 
 def opt(nodes, cost, length_km, flyable=True):
-    return Option(np.asarray(nodes, dtype=np.int64), cost, length_km, flyable=flyable)
+    return Option(np.asarray(nodes, dtype=np.int64), cost, length_km,
+                  flyable_below_mps=math.inf if flyable else 0.0)
 
 
 def run(options, offsets=None, allow_hold=True, eta="cheapest", radius_km=0.5):
@@ -232,6 +233,8 @@ def test_search_and_conflicts_match_the_twin(case):
     fuel_weight = 0.25
     flights, direct, reach, hold_cost = _twin_inputs(options, speeds, radii, offsets,
                                                      allow_hold, fuel_weight)
+    rows = C._rows(options, flights, offsets, direct, reach, allow_hold)
+    assert [[r.a for r in mine] for mine in rows] == [list(range(len(o))) for o in options]
     table = naive.conflict_table(options, starts, targets)
     conf, first = C._conflict_matrix(options, starts, targets), C._first(options)
     got = {(i, a, j, b): int(conf[first[i] + a, first[j] + b])
@@ -243,14 +246,13 @@ def test_search_and_conflicts_match_the_twin(case):
     reachable = C._intersect_all([union([w for ws in r for w in ws]) for r in reach])
     if not reachable:
         return
-    timing = C._timing(options, flights, speeds, offsets, direct, reach, fuel_weight)
+    timing = C._timing(options, flights, rows, speeds, offsets, fuel_weight)
     seeds = [[int(rng.integers(0, len(o))) for o in options] for _ in range(2)]
     earliest = case % 2 == 0
     conflict_cost = [math.inf, 1000.0, 3.0][case % 3]
     budget = [None, 7, 60][case % 4 % 3]
     want = naive.decider_search(reach, [[o.cost for o in opts] for opts in options],
                                 hold_cost, table, reachable[0][0], earliest, seeds, budget,
-                                conflict_cost,
-                                [[not o.flyable for o in opts] for opts in options])
+                                conflict_cost, [[r.unflyable for r in mine] for mine in rows])
     assert C._search(timing, conf, reachable[0][0], earliest, seeds, budget,
                      conflict_cost) == (want[0], want[1])

@@ -14,6 +14,8 @@ from uavplan.flight import (
     FlownPath,
     Timing,
     TurnLimit,
+    _Fillets,
+    _turn_screen,
     envelope,
     verdict,
 )
@@ -182,6 +184,24 @@ def test_holding_loops_use_the_radius_of_their_speed():
             path.hold_for(first * 0.9)
 
 
+def test_the_closed_form_length_is_the_trajectory_s():
+    for seed in range(60):
+        _, pts, _ = random_case(seed)
+        model = _Fillets.of(pts)
+        for r in (0.01, 0.1, 0.3, 1.0, 5.0):
+            assert model.length_km(r) == pytest.approx(smooth_path(pts, r).length_km,
+                                                       rel=1e-12, abs=1e-12)
+
+
+def test_the_first_holding_time_is_the_least_over_the_speeds():
+    for seed in range(30):
+        _, path = flown(seed)
+        speeds = np.linspace(18.0, 30.0, 2001)
+        dense = min(path._hold_time(float(v)) for v in speeds)
+        assert path.hold_from_s() <= dense * (1 + 1e-12)
+        assert path.hold_from_s() >= dense * (1 - 1e-6)
+
+
 def test_without_a_bank_limit_timing_is_today_s():
     """Eq. 4's window, speed L / T clamped to the range, and the holding plan of the fixed
     radius, bit for bit."""
@@ -214,6 +234,46 @@ def test_without_bank_limit_or_shortcuts_the_trajectory_is_today_s_bit_for_bit()
 
 
 # -- the verdict ---------------------------------------------------------------------------------
+
+def test_the_turn_screen_matches_its_twin():
+    """Only the arcs it flags are looked at closely: it must miss none the twin finds."""
+    rng = np.random.default_rng(7)
+    for seed in range(40):
+        _, pts, radius = random_case(seed)
+        hold = (2, 0.7, bool(seed % 2)) if seed % 3 == 0 else (0, 0.0, False)
+        traj = smooth_path(pts, radius, *hold)
+        arcs = traj.pieces[traj.pieces[:, 0] == 1]
+        need = rng.uniform(0.5, 1.5, len(arcs)) * np.maximum(arcs[:, 5], 1e-3)
+        threats = np.column_stack([rng.uniform(0, 10, (12, 2)), rng.uniform(0.1, 2.0, 12)])
+        tight, near = _turn_screen(arcs, need, threats, 1e-9)
+        want_tight, want_near = naive.turn_screen(arcs, need, threats, 1e-9)
+        assert np.array_equal(tight, want_tight)
+        # the kernel's reach has a hair of slack (1e-9 relative) for rounding
+        assert np.all(near | ~want_near)
+        assert near.sum() <= want_near.sum() + 2
+
+
+def test_the_fastest_flyable_speed_is_where_the_turns_stop_fitting():
+    """Slower, the turns fit; a little faster, they do not (the verdict at both)."""
+    inside = 0
+    for seed in range(60):
+        mesh, path = flown(seed, shortcuts=seed % 2 == 0)
+        v = path.fastest_flyable_mps(mesh.threats)
+
+        def ok(speed, path=path, mesh=mesh):
+            traj = path.trajectory(Timing(speed, SMALL.radius_km(speed)))
+            return verdict(traj, speed, SMALL, mesh.threats).flyable
+
+        if v == 30.0:
+            assert ok(30.0)
+        elif v == 0.0:
+            assert not ok(18.0)
+        else:
+            inside += 1
+            assert ok(v) and ok(0.5 * (18.0 + v) if v > 18.0 else v)
+            assert not ok(min(30.0, v * 1.001))
+    assert inside >= 5
+
 
 def test_a_corner_too_tight_for_the_speed_is_reported_with_the_bank_it_needs():
     # 0.1 km zig-zag legs cannot hold the 0.159 km arcs of 30 m/s

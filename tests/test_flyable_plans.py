@@ -98,13 +98,16 @@ ROUND = [((1.0, 1.0), (1.0, 5.0)), ((3.0, 1.0), (5.0, 5.0))]
 ROUND_THREATS = [((1.0, 3.0), 0.6, 1.0)]
 
 
-def test_a_flyable_candidate_is_chosen_over_cheaper_unflyable_ones():
-    """At 3 degrees of bank a 30 m/s turn needs 1.75 km of radius: only some of UAV-1's
-    candidates go round the threat on turns that wide."""
+def test_a_uav_flies_its_turns_slow_enough_to_take_them():
+    """At 3 degrees of bank a 30 m/s turn needs 1.75 km of radius, an 18 m/s one 0.63 km:
+    UAV-1's candidates go round the threat on turns that only slower speeds can fly, and
+    the decider times the one it takes so that they can."""
     plan = plan_team(small_class(ROUND, ROUND_THREATS, bank=3.0))
     u = plan.uavs[0]
+    assert any(18.0 < c.fastest_flyable_mps < 30.0 for c in u.candidates)
     assert plan.status == "ok" and u.verdict.flyable
-    assert u.chosen.flyable and not all(c.flyable for c in u.candidates)
+    assert u.speed_mps <= u.chosen.fastest_flyable_mps * (1 + 1e-9)
+    assert not u.chosen.flyable  # the cheaper way round, flown slower
 
 
 def test_a_team_that_cannot_fly_its_turns_says_so():
@@ -129,8 +132,8 @@ def test_a_team_that_cannot_fly_its_turns_says_so():
 def test_the_decider_prefers_a_dearer_flyable_set_to_a_cheaper_unflyable_one():
     sc = small_class(HELD)
     plan = plan_team(sc)
-    options = [[Option(c.nodes, c.ranking_cost, c.trajectory.length_km, c.flight, c.flyable)
-                for c in u.candidates] for u in plan.uavs]
+    options = [[Option(c.nodes, c.ranking_cost, c.trajectory.length_km, c.flight,
+                       c.fastest_flyable_mps) for c in u.candidates] for u in plan.uavs]
     cheapest = [min(range(len(o)), key=lambda a, o=o: o[a].cost) for o in options]
     args = ([tuple(u.speed_mps) for u in sc.uavs], [0.5, 0.5], [0.0, 0.0],
             [int(u.chosen.nodes[0]) for u in plan.uavs],
@@ -138,13 +141,14 @@ def test_the_decider_prefers_a_dearer_flyable_set_to_a_cheaper_unflyable_one():
     if len(options[0]) < 2:
         pytest.skip("one candidate only")
     # the first UAV's cheapest candidate made unflyable: another is chosen
-    marked = [[Option(o.nodes, o.cost, o.length_km, o.flight, o.flyable and
-                      not (i == 0 and a == cheapest[0])) for a, o in enumerate(opts)]
-              for i, opts in enumerate(options)]
+    marked = [[Option(o.nodes, o.cost, o.length_km, o.flight,
+                      0.0 if (i, a) == (0, cheapest[0]) else o.flyable_below_mps)
+               for a, o in enumerate(opts)] for i, opts in enumerate(options)]
     d = decide(marked, *args)
     assert d.choice[0] != cheapest[0]
     # every candidate of it unflyable: the cheapest again
-    none = [[Option(o.nodes, o.cost, o.length_km, o.flight, i != 0) for o in opts]
+    none = [[Option(o.nodes, o.cost, o.length_km, o.flight,
+                    0.0 if i == 0 else o.flyable_below_mps) for o in opts]
             for i, opts in enumerate(options)]
     assert decide(none, *args).choice == decide(options, *args).choice
 

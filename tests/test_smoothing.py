@@ -355,6 +355,19 @@ def test_cost_of_a_trajectory_is_measured_on_its_arcs():
     assert cost.total == pytest.approx(0.75 * cost.threat + 0.25 * cost.fuel)
 
 
+@pytest.mark.parametrize("hold", [(0, 0.0, False), (3, 0.7, True)])
+def test_a_trajectory_as_a_polyline_matches_its_twin_and_stays_on_it(hold):
+    for seed in range(40):
+        _, pts, radius = random_case(seed)
+        traj = smooth_path(pts, radius, *hold)
+        got = traj.polyline()
+        assert got == pytest.approx(naive.trajectory_polyline(traj.pieces), abs=1e-12)
+        # its ends are the trajectory's; chords are shorter than the arcs they span
+        assert np.allclose(got[[0, -1]], traj.at([0.0, traj.length_km]), atol=1e-12)
+        length = float(np.hypot(*np.diff(got, axis=0).T).sum())
+        assert traj.length_km * (1 - 1e-3) <= length <= traj.length_km + 1e-9
+
+
 def test_shortcut_of_a_path_through_the_same_point_twice():
     """Repeated points, next to each other or not, give no segment of zero length."""
     pts = np.array([(0, 0), (1, 0), (1, 0), (2, 1), (2, 2), (1, 2), (1, 1), (1, 0), (0, 1)],

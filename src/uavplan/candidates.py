@@ -11,11 +11,13 @@ the decider chooses among them.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from .coordination import Option
 from .costing import eq3, keep_out_share
-from .flight import FlownPath, Timing, TurnLimit, verdict
+from .flight import FlownPath, TurnLimit
 from .mesh import Mesh
 from .results import Candidate
 from .smoothing import flown_cost, smooth_path
@@ -39,10 +41,11 @@ def make_candidate(
     then its waypoints, shortcut with ``shortcuts`` (the first leg kept with
     ``keep_first_leg``, for a UAV that already has a heading), and its ``trajectory`` the
     one flown at the top speed, whose corners take every radius a slower speed needs.
-    With a bank limit ``flyable`` is that trajectory's verdict (without one the radius is
-    the smoother's setting, which shrinks where legs are short, as it always has: the
-    candidate counts as flyable). With ``shortcuts`` the decider ranks the candidate by
-    that trajectory's planning cost (:func:`uavplan.smoothing.flown_cost`).
+    With a bank limit ``fastest_flyable_mps`` is the top speed at which its turns can be
+    flown (:meth:`~uavplan.flight.FlownPath.fastest_flyable_mps`); without one the radius
+    is the smoother's setting, which shrinks where legs are short as it always has, and
+    the candidate counts as flyable at any speed. With ``shortcuts`` the decider ranks the
+    candidate by that trajectory's planning cost (:func:`uavplan.smoothing.flown_cost`).
     A plain radius (km) gives a candidate with no flight: its waypoints filleted at that
     radius, ranked by the mesh path's planning cost.
     """
@@ -73,12 +76,12 @@ def make_candidate(
         rate = keep_out_share(leg_threat > 0, near)
         penalty += float((rate * leg_len).sum()) * mesh.keep_out_per_km
     pts = np.array(pts)
-    flight, flyable, flown = None, True, None
+    flight, fastest, flown = None, math.inf, None
     if isinstance(turn, TurnLimit):
         flight = FlownPath.plan(pts, mesh, turn, shortcuts, keep_first_leg)
-        top = turn.speed_mps[1]
-        traj = flight.trajectory(Timing(top, turn.radius_km(top)))
-        flyable = not turn.speed_dependent or verdict(traj, top, turn, mesh.threats).flyable
+        traj = flight.top_trajectory
+        if turn.speed_dependent:
+            fastest = flight.fastest_flyable_mps(mesh.threats)
         if shortcuts:
             flown = flown_cost(traj, mesh).planning
     else:
@@ -93,7 +96,7 @@ def make_candidate(
         inside_km=inside,
         penalty=penalty,
         flight=flight,
-        flyable=flyable,
+        fastest_flyable_mps=fastest,
         flown_planning_cost=flown,
     )
 
@@ -141,6 +144,6 @@ class CandidateSets:
 
     def options(self) -> list[list[Option]]:
         """The candidates as the decider sees them: nodes, the cost it ranks by, flown
-        length, flight and whether they are flyable."""
-        return [[Option(c.nodes, c.ranking_cost, c.trajectory.length_km, c.flight, c.flyable)
-                 for c in cs] for cs in self.sets]
+        length, flight and the speeds it can be flown at."""
+        return [[Option(c.nodes, c.ranking_cost, c.trajectory.length_km, c.flight,
+                        c.fastest_flyable_mps) for c in cs] for cs in self.sets]

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
@@ -39,15 +40,26 @@ class Option:
 
     ``flight`` (a :class:`uavplan.flight.FlownPath`) times the path; without one it is
     timed as ``length_km`` at every speed, holding on loops of the UAV's holding radius
-    (:class:`uavplan.flight.FixedLength`). An option that is not ``flyable`` is chosen
-    only where no set of flyable ones can arrive together.
+    (:class:`uavplan.flight.FixedLength`). The option can be flown at speeds up to
+    ``flyable_below_mps`` (its turns at every slower speed too): an arrival that needs a
+    faster speed is chosen only where no set of flyable ones can arrive together.
     """
 
     nodes: np.ndarray
     cost: float
     length_km: float  # flown (smoothed) length: what the timing uses without a flight
     flight: object | None = None
-    flyable: bool = True
+    flyable_below_mps: float = math.inf
+
+
+class _Row(NamedTuple):
+    """One option of the search: candidate ``a`` over the arrival times ``reach`` (Eq. 4's
+    window ``direct`` flown directly, the rest with holding loops), flyable or not."""
+
+    a: int
+    unflyable: bool
+    direct: Interval
+    reach: list[Interval]
 
 
 @dataclass(frozen=True)
@@ -125,6 +137,35 @@ def _arrivals(flights, offsets_s, allow_hold):
     return direct, reach
 
 
+def _rows(options, flights, offsets_s, direct, reach, allow_hold) -> list[list[_Row]]:
+    """The search's options: each candidate, and where it can be flown only below some
+    speed, split into the arrival times at that speed or slower (flyable: later, or with
+    holding loops) and the earlier ones (not flyable)."""
+    rows = []
+    for i, opts in enumerate(options):
+        mine = []
+        for a, o in enumerate(opts):
+            f = flights[i][a]
+            vmin, vmax = f.limit.speed_mps
+            v = o.flyable_below_mps
+            if v >= vmax or v < vmin:
+                mine.append(_Row(a, bool(v < vmin), direct[i][a], reach[i][a]))
+                continue
+            by_direct, by_hold = f.slower_than_s(v)
+            lo, hi = direct[i][a]
+            cut = min(max(lo, offsets_s[i] + by_direct), hi)
+            fly, slow = [(cut, hi)], [(lo, cut)]
+            if allow_hold:
+                start, hold = offsets_s[i] + f.hold_from_s(), offsets_s[i] + by_hold
+                fly.append((max(start, hold), math.inf))
+                if hold > start:
+                    slow.append((start, hold))
+            mine.append(_Row(a, False, fly[0], union(fly)))
+            mine.append(_Row(a, True, slow[0], union(slow)))
+        rows.append(mine)
+    return rows
+
+
 def _first(options) -> np.ndarray:
     """``first[i]``: the row of UAV ``i``'s first option when all options are numbered in
     one run (option ``a`` of UAV ``i`` is row ``first[i] + a``)."""
@@ -196,27 +237,27 @@ class _Timing:
                               self.fuel_weight))
 
 
-def _timing(options, flights, speeds_mps, offsets_s, direct, reach, fuel_weight) -> _Timing:
-    flat = [(i, a) for i, opts in enumerate(options) for a in range(len(opts))]
-    n_reach = np.array([len(reach[i][a]) for i, a in flat], dtype=np.int64)
+def _timing(options, flights, rows, speeds_mps, offsets_s, fuel_weight) -> _Timing:
+    """The search's arrays, one entry per row of ``rows`` (:func:`_rows`)."""
+    flat = [(i, r) for i, mine in enumerate(rows) for r in mine]
+    n_reach = np.array([len(r.reach) for _, r in flat], dtype=np.int64)
     ways = np.zeros((len(flat), 2, 2))
-    for o, (i, a) in enumerate(flat):
-        ways[o, : n_reach[o]] = reach[i][a]
-    slowest = [flights[i][a].limit.speed_mps[0] for i, a in flat]
+    for o, (_, r) in enumerate(flat):
+        ways[o, : n_reach[o]] = r.reach
+    slowest = [flights[i][r.a].limit.speed_mps[0] for i, r in flat]
     return _Timing(
-        first=_first(options),
-        direct=np.array([direct[i][a] for i, a in flat], dtype=np.float64).reshape(-1, 2),
+        first=_first(rows),
+        direct=np.array([r.direct for _, r in flat], dtype=np.float64).reshape(-1, 2),
         reach=ways,
         n_reach=n_reach,
-        cost=np.array([options[i][a].cost for i, a in flat], dtype=np.float64),
-        length_km=np.array([flights[i][a].length_km(v) for (i, a), v in zip(flat, slowest,
-                                                                             strict=True)],
-                           dtype=np.float64),
+        cost=np.array([options[i][r.a].cost for i, r in flat], dtype=np.float64),
+        length_km=np.array([flights[i][r.a].length_km(v) for (i, r), v in
+                            zip(flat, slowest, strict=True)], dtype=np.float64),
         speeds=np.array(speeds_mps, dtype=np.float64).reshape(-1, 2),
         offset_s=np.array(offsets_s, dtype=np.float64),
-        loop_km=np.array([2.0 * math.pi * flights[i][a].limit.radius_km(v)
-                          for (i, a), v in zip(flat, slowest, strict=True)], dtype=np.float64),
-        unflyable=np.array([not options[i][a].flyable for i, a in flat], dtype=np.int64),
+        loop_km=np.array([2.0 * math.pi * flights[i][r.a].limit.radius_km(v)
+                          for (i, r), v in zip(flat, slowest, strict=True)], dtype=np.float64),
+        unflyable=np.array([r.unflyable for _, r in flat], dtype=np.int64),
         fuel_weight=float(fuel_weight),
     )
 
@@ -488,26 +529,40 @@ def decide(
     common = _intersect_all(windows)
     reachable = _intersect_all([union([w for ws in r for w in ws]) for r in reach])
     if not reachable:
-        return _closest(options, flights, offsets_s, windows, common)
+        return _closest(options, flights, speeds_mps, offsets_s, windows, common)
 
-    timing = _timing(options, flights, speeds_mps, offsets_s, direct, reach, fuel_weight)
+    rows = _rows(options, flights, offsets_s, direct, reach, allow_hold)
+    timing = _timing(options, flights, rows, speeds_mps, offsets_s, fuel_weight)
 
-    def plan_at(i, a, t) -> Timing:
-        """How option ``a`` of UAV ``i`` arrives at ``t``: directly or with holding loops."""
+    def plan_at(i, row: _Row, t) -> Timing:
+        """How a row of UAV ``i`` arrives at ``t``: directly or with holding loops."""
         flight = t - offsets_s[i]
-        if _contains(*direct[i][a], t):
-            return flights[i][a].speed_for(flight)
-        return flights[i][a].hold_for(flight)
+        if _contains(*row.direct, t):
+            return flights[i][row.a].speed_for(flight)
+        return flights[i][row.a].hold_for(flight)
 
     conf = _conflict_matrix(options, starts, targets) if conflicts is None else conflicts
-    chosen, t = _search(timing, conf, reachable[0][0], earliest=eta == "earliest",
-                        seeds=seeds, conflict_cost=conflict_cost)
-    timings = [plan_at(i, a, t) for i, a in enumerate(chosen)]
+    # candidate k (numbered UAV by UAV) of each row, and a whole assignment's rows: the
+    # flyable one of a split candidate
+    cand = _first(options)
+    of_row = np.array([cand[i] + r.a for i, mine in enumerate(rows) for r in mine],
+                      dtype=np.int64)
+    row_of = [{} for _ in rows]
+    for i, mine in enumerate(rows):
+        for k in range(len(mine) - 1, -1, -1):
+            row_of[i][mine[k].a] = k
+    picked, t = _search(timing, conf[np.ix_(of_row, of_row)], reachable[0][0],
+                        earliest=eta == "earliest",
+                        seeds=[[None if a is None else row_of[i].get(a)
+                                for i, a in enumerate(seed)] for seed in seeds],
+                        conflict_cost=conflict_cost)
+    chosen = [rows[i][k].a for i, k in enumerate(picked)]
+    timings = [plan_at(i, rows[i][k], t) for i, k in enumerate(picked)]
     holds = [(x.hold_loops, x.hold_radius_km) if x.hold_loops else None for x in timings]
     pairs = []
     for i in range(n):
         for j in range(i + 1, n):
-            k = int(conf[timing.first[i] + chosen[i], timing.first[j] + chosen[j]])
+            k = int(conf[cand[i] + chosen[i], cand[j] + chosen[j]])
             if k:
                 pairs.append((i, j, k))
     status = PlanStatus.HOLD if any(holds) else PlanStatus.OK
@@ -549,12 +604,13 @@ def _without_infeasible(live, options, speeds_mps, hold_radius_km, offsets_s, st
                     spread(sub.timing, None))
 
 
-def _closest(options, flights, offsets_s, windows, common) -> Decision:
-    """No common arrival time: each UAV's cheapest candidate (a flyable one if it has
-    one), timed to arrive as close together as their windows allow (``eta_s`` stays
+def _closest(options, flights, speeds_mps, offsets_s, windows, common) -> Decision:
+    """No common arrival time: each UAV's cheapest candidate (one it can fly at some speed
+    if it has one), timed to arrive as close together as their windows allow (``eta_s`` stays
     ``None``)."""
-    chosen = [min(range(len(o)), key=lambda a, o=o: (not o[a].flyable, o[a].cost, a))
-              for o in options]
+    chosen = [min(range(len(o)), key=lambda a, o=o, v=v: (o[a].flyable_below_mps < v,
+                                                          o[a].cost, a))
+              for o, (v, _) in zip(options, speeds_mps, strict=True)]
     w = [_window(flights[i][a], offsets_s[i]) for i, a in enumerate(chosen)]
     lo, hi = max(x[0] for x in w), min(x[1] for x in w)
     target = 0.5 * (lo + hi)

@@ -15,14 +15,17 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.optimize import brentq, minimize_scalar
+from numba import njit
+from scipy.optimize import brentq
 
 from .smoothing import (
     Trajectory,
     _arc_gap_km,
     _cuts_threat,
     _from_pieces,
+    _legs,
     _point_segment_km,
+    merge_collinear,
     shortcut,
     smooth_path,
 )
@@ -31,6 +34,7 @@ __all__ = [
     "G_MPS2",
     "TurnLimit",
     "bank_deg",
+    "bank_radius_km",
     "load_factor",
     "Envelope",
     "envelope",
@@ -56,6 +60,14 @@ _FULL_TURN = 2.0 * math.pi - 1e-9  # an arc of at least this sweep is a holding 
 def bank_deg(speed_mps: float, radius_km: float) -> float:
     """The bank (degrees) of a coordinated level turn of ``radius_km`` at ``speed_mps``."""
     return math.degrees(math.atan(speed_mps * speed_mps / (G_MPS2 * radius_km * 1000.0)))
+
+
+def bank_radius_km(speed_mps: float, bank: float) -> float:
+    """The radius (km) of a coordinated level turn at ``speed_mps`` and ``bank`` degrees
+    (0 at 90 degrees)."""
+    if bank >= 90.0:
+        return 0.0
+    return speed_mps * speed_mps / (G_MPS2 * math.tan(math.radians(bank))) / 1000.0
 
 
 def load_factor(bank: float) -> float:
@@ -190,6 +202,13 @@ class FixedLength:
         r = self.limit.min_radius_km
         return (self.flown_km + 2.0 * math.pi * r) * 1000.0 / self.limit.speed_mps[1]
 
+    def slower_than_s(self, speed_mps: float) -> tuple[float, float]:
+        """The earliest flight times, without and with holding loops, from which the path
+        is flown at ``speed_mps`` or slower."""
+        loop = 2.0 * math.pi * self.limit.min_radius_km
+        return (self.flown_km * 1000.0 / speed_mps,
+                (self.flown_km + loop) * 1000.0 / speed_mps)
+
     def hold_for(self, flight_s: float) -> Timing:
         vmin, vmax = self.limit.speed_mps
         r = self.limit.min_radius_km
@@ -199,6 +218,44 @@ class FixedLength:
         extra = v * flight_s / 1000.0 - length
         loops = max(1, int(math.floor(extra / loop + 1e-12)))
         return Timing(v, r, loops, extra / (2.0 * math.pi * loops))
+
+
+@dataclass(frozen=True, eq=False)
+class _Fillets:
+    """The length of a polyline filleted at radius ``r`` in closed form (what
+    :func:`smooth_path` flies): each corner ``k`` takes radius ``min(r, cap_k)``, where
+    ``cap_k`` is what its two legs leave it when shared with the neighbouring corners, and
+    its arc cuts ``radius (2 tan(theta / 2) - theta)`` off the polyline, so
+    ``L(r) = polyline - sum_k min(r, cap_k) cut_k``. The timing's searches use it; the
+    lengths flown come from the trajectory itself."""
+
+    polyline_km: float
+    cap_km: np.ndarray
+    cut: np.ndarray
+    free_km: float  # the largest radius every corner takes whole
+    total_cut: float
+
+    @classmethod
+    def of(cls, points) -> _Fillets:
+        """The closed form of ``points`` filleted as :func:`smooth_path` does it."""
+        pts = merge_collinear(points)
+        if len(pts) < 2:
+            return cls(0.0, np.zeros(0), np.zeros(0), math.inf, 0.0)
+        _, length, cross, dot = _legs(pts)
+        theta = np.arctan2(cross, dot)  # as smooth_path has them
+        half_tan = np.tan(np.minimum(np.abs(theta), np.pi - 1e-6) / 2.0)
+        demand = np.zeros(len(length))
+        demand[:-1] += half_tan
+        demand[1:] += half_tan
+        room = length / np.maximum(demand, 1e-300)
+        cap, cut = np.minimum(room[:-1], room[1:]), 2.0 * half_tan - np.abs(theta)
+        return cls(float(length.sum()), cap, cut, float(cap.min(initial=math.inf)),
+                   float(cut.sum()))
+
+    def length_km(self, radius_km: float) -> float:
+        if radius_km <= self.free_km:
+            return self.polyline_km - radius_km * self.total_cut
+        return self.polyline_km - float(np.minimum(radius_km, self.cap_km) @ self.cut)
 
 
 @dataclass(frozen=True, eq=False)
@@ -219,9 +276,10 @@ class FlownPath:
       just above the root, and the speed taken as ``L(v') / T``, so that speed x time is
       the flown length to rounding and no corner is tighter than the speed allows.
 
-    Without a bank limit the radius does not depend on the speed and every answer is
-    :class:`FixedLength`'s. Lengths, the window and the first holding time are kept once
-    computed (the decider asks for them again each time it is called).
+    The searches run on ``L`` in closed form (:class:`_Fillets`), the lengths flown are
+    the trajectory's. Without a bank limit the radius does not depend on the speed and
+    every answer is :class:`FixedLength`'s. Lengths, the window and the first holding time
+    are kept once computed (the decider asks for them again each time it is called).
     """
 
     waypoints_km: np.ndarray
@@ -248,8 +306,20 @@ class FlownPath:
     def trajectory(self, timing: Timing, hold_clockwise: bool = False) -> Trajectory:
         """The trajectory flown with ``timing``: holding loops, then the corners filleted at
         ``timing.radius_km``."""
-        return smooth_path(self.corners_km, timing.radius_km, timing.hold_loops,
+        traj = smooth_path(self.corners_km, timing.radius_km, timing.hold_loops,
                            timing.hold_radius_km, hold_clockwise)
+        if not timing.hold_loops:
+            self._memo.setdefault(timing.radius_km, traj.length_km)
+        return traj
+
+    @property
+    def top_trajectory(self) -> Trajectory:
+        """The trajectory flown at the top speed, whose corners take every radius a slower
+        speed needs."""
+        if "top" not in self._memo:
+            top = self.limit.speed_mps[1]
+            self._memo["top"] = self.trajectory(Timing(top, self.limit.radius_km(top)))
+        return self._memo["top"]
 
     def length_km(self, speed_mps: float) -> float:
         """The flown length without holding loops at ``speed_mps``."""
@@ -279,31 +349,68 @@ class FlownPath:
             return self._fixed().speed_for(flight_s)
         vmin, vmax = self.limit.speed_mps
 
-        def excess(v):  # v T - L(v), metres: increasing
-            return v * flight_s - self.length_km(v) * 1000.0
+        def excess(v, length_km=self.length_km):  # v T - L(v), metres: increasing
+            return v * flight_s - length_km(v) * 1000.0
 
         if excess(vmin) >= 0.0:  # at or after the window: the slowest speed
             return Timing(float(vmin), self.limit.radius_km(vmin))
         if excess(vmax) <= 0.0:  # at or before it: the fastest
             return Timing(float(vmax), self.limit.radius_km(vmax))
-        up = _just_above(brentq(excess, vmin, vmax, xtol=1e-10, rtol=1e-14), excess, vmax)
+        up = _just_above(_root(excess, vmin, vmax, self._model_length_km), excess, vmax)
         r = self.limit.radius_km(up)
         return Timing(float(self._length_at(r) * 1000.0 / flight_s), r)
 
-    def _hold_time(self, speed_mps: float) -> float:
+    def _model_length_km(self, speed_mps: float) -> float:
+        """:meth:`length_km` from the closed form (:class:`_Fillets`)."""
+        if "model" not in self._memo:
+            self._memo["model"] = _Fillets.of(self.corners_km)
+        return self._memo["model"].length_km(self.limit.radius_km(speed_mps))
+
+    def _hold_time(self, speed_mps: float, length_km=None) -> float:
         """The flight time of the path and one holding loop of ``r(v)`` at ``speed_mps``."""
         r = self.limit.radius_km(speed_mps)
-        return (self._length_at(r) + 2.0 * math.pi * r) * 1000.0 / speed_mps
+        length = (length_km or self.length_km)(speed_mps)
+        return (length + 2.0 * math.pi * r) * 1000.0 / speed_mps
 
     def _fastest_hold(self) -> float:
-        """The speed of :meth:`hold_from_s`: the one minimising :meth:`_hold_time`."""
+        """The speed of :meth:`hold_from_s`: the one minimising :meth:`_hold_time`.
+
+        In closed form: between the speeds where ``r(v)`` leaves its floor or reaches a
+        corner's cap, ``r = c v^2`` and ``(L(r) + 2 pi r) / v = P / v + Q v``, least at
+        ``sqrt(P / Q)``; the least of those and of the pieces' ends.
+        """
         vmin, vmax = self.limit.speed_mps
         if not self.limit.speed_dependent or vmin == vmax:
             return vmax
         if "fastest_hold" not in self._memo:
-            best = minimize_scalar(self._hold_time, bounds=(vmin, vmax), method="bounded",
-                                   options={"xatol": 1e-9}).x
-            self._memo["fastest_hold"] = min((vmin, float(best), vmax), key=self._hold_time)
+            self._model_length_km(vmin)
+            model = self._memo["model"]
+            c = 1.0 / (G_MPS2 * math.tan(math.radians(self.limit.max_bank_deg)) * 1000.0)
+            floor = self.limit.min_radius_km  # r = max(c v^2, floor)
+            if floor <= c * vmin * vmin and c * vmax * vmax <= model.free_km:
+                # one piece: P / v + Q v with P the polyline, Q = (2 pi - cuts) c
+                q = (2.0 * math.pi - model.total_cut) * c
+                best = math.sqrt(model.polyline_km / q) if q > 0.0 else vmax
+                self._memo["fastest_hold"] = min(max(best, vmin), vmax)
+                return self._memo["fastest_hold"]
+            turns = np.sqrt(np.concatenate([[floor], model.cap_km]) / c)
+            edges = np.unique(np.concatenate([[vmin, vmax],
+                                              turns[(turns > vmin) & (turns < vmax)]]))
+            lo, hi = edges[:-1], edges[1:]
+            r = c * (0.5 * (lo + hi)) ** 2
+            capped = model.cap_km[None, :] < r[:, None]
+            p = model.polyline_km - np.where(capped, model.cap_km * model.cut, 0.0).sum(axis=1)
+            q = (2.0 * math.pi - np.where(capped, 0.0, model.cut).sum(axis=1)) * c
+            with np.errstate(divide="ignore", invalid="ignore"):
+                inner = np.sqrt(p / q)
+            # below the floor the radius is fixed and the time falls with the speed
+            inner = inner[(r > floor) & (p > 0.0) & (q > 0.0) & (lo < inner) & (inner < hi)]
+            v = np.concatenate([edges, inner])
+            radius = np.maximum(c * v * v, floor)
+            length = model.polyline_km - (np.minimum(radius[:, None], model.cap_km)
+                                          @ model.cut)
+            self._memo["fastest_hold"] = float(v[np.argmin((length + 2.0 * math.pi * radius)
+                                                           / v)])
         return self._memo["fastest_hold"]
 
     def hold_from_s(self) -> float:
@@ -315,6 +422,39 @@ class FlownPath:
             self._memo["hold_from"] = self._hold_time(self._fastest_hold())
         return self._memo["hold_from"]
 
+    def slower_than_s(self, speed_mps: float) -> tuple[float, float]:
+        """The earliest flight times, without and with holding loops, from which the path
+        is flown at ``speed_mps`` or slower (both flight time functions fall as the speed
+        grows, up to the fastest holding speed for the second)."""
+        if not self.limit.speed_dependent:
+            return self._fixed().slower_than_s(speed_mps)
+        direct = self.length_km(speed_mps) * 1000.0 / speed_mps
+        if speed_mps >= self._fastest_hold():
+            return direct, self.hold_from_s()
+        return direct, self._hold_time(speed_mps)
+
+    def fastest_flyable_mps(self, threats=()) -> float:
+        """The top speed at which the path's turns can be flown: every corner at the radius
+        of the speed, no arc into one of ``threats`` its corner keeps out of. Every slower
+        speed can then fly them too (the corners' radii and the slivers their arcs cut off
+        shrink with the radius); 0 where no speed of the range can.
+
+        From the verdict at the top speed: a corner too short for ``r(v)`` keeps the
+        radius its legs leave it, and one whose arc meets a threat the widest radius that
+        misses it; the speed is the one whose ``r(v)`` is the least of those.
+        """
+        vmin, vmax = self.limit.speed_mps
+        got = verdict(self.top_trajectory, vmax, self.limit, threats)
+        if got.flyable:
+            return float(vmax)
+        widest = min(p.radius_km if p.reason == "radius"
+                     else bank_radius_km(vmax, p.needed_bank_deg) for p in got.problems)
+        if not self.limit.speed_dependent or widest < self.limit.min_radius_km:
+            return 0.0
+        # the speed whose radius is ``widest``: r(v) = v^2 / (g tan(bank)) above the floor
+        v = math.sqrt(widest * 1000.0 * G_MPS2 * math.tan(math.radians(self.limit.max_bank_deg)))
+        return float(v) if vmin <= v < vmax else (0.0 if v < vmin else float(vmax))
+
     def hold_for(self, flight_s: float) -> Timing:
         """Speed, corner radius and holding loops that fill ``flight_s`` exactly (at least
         :meth:`hold_from_s`, or below it by no more than the decider's tolerance of
@@ -325,8 +465,8 @@ class FlownPath:
             return self._fixed().hold_for(flight_s)
         vmin = self.limit.speed_mps[0]
 
-        def room(v):  # metres left beyond the path and one loop of r(v)
-            return v * flight_s - self._hold_time(v) * v
+        def room(v, length_km=self.length_km):  # metres beyond the path and one loop
+            return v * flight_s - self._hold_time(v, length_km) * v
 
         fastest = self._fastest_hold()
         if room(vmin) >= 0.0:
@@ -337,11 +477,19 @@ class FlownPath:
                                  f"{self.hold_from_s()} s")
             v = fastest
         else:
-            v = _just_above(brentq(room, vmin, fastest, xtol=1e-10, rtol=1e-14), room, fastest)
+            v = _just_above(_root(room, vmin, fastest, self._model_length_km), room, fastest)
         r = self.limit.radius_km(v)
         extra = v * flight_s / 1000.0 - self._length_at(r)
         loops = max(1, int(math.floor(extra / (2.0 * math.pi * r) + 1e-12)))
         return Timing(float(v), r, loops, float(extra / (2.0 * math.pi * loops)))
+
+
+def _root(f, lo: float, hi: float, model) -> float:
+    """The root of the increasing ``f(v, length_km)`` in ``[lo, hi]`` by Brent's method,
+    with the closed-form lengths ``model`` where they bracket it (they differ from the
+    trajectory's by rounding only), else with the trajectory's own."""
+    args = (model,) if f(lo, model) < 0.0 <= f(hi, model) else ()
+    return brentq(f, lo, hi, args=args, xtol=1e-10, rtol=1e-14)
 
 
 def _just_above(root: float, f, top: float) -> float:
@@ -416,6 +564,31 @@ def _clear_radius_km(a, v, b, radius, sweep, threat) -> float:
     return lo
 
 
+@njit(cache=True)
+def _turn_screen(arcs, need, threats, rtol):
+    """Which arcs (rows of a trajectory's pieces) are tighter than ``need`` (their least
+    radius, to ``rtol``), and which threats (rows ``x, y, radius``) each corner arc may
+    meet: those within its tangent length of its corner, where the arc lies (in the
+    triangle of the corner and its tangent points). Holding loops meet none."""
+    n, m = arcs.shape[0], threats.shape[0]
+    tight = np.zeros(n, dtype=np.bool_)
+    near = np.zeros((n, m), dtype=np.bool_)
+    for k in range(n):
+        _, x0, y0, cx, cy, r, sweep = arcs[k]
+        tight[k] = r < need[k] * (1.0 - rtol)
+        if abs(sweep) >= _FULL_TURN:
+            continue
+        half = math.tan(abs(sweep) / 2.0)
+        side = 1.0 if sweep > 0 else -1.0
+        vx = x0 - (y0 - cy) * side * half
+        vy = y0 + (x0 - cx) * side * half
+        tangent = r * math.tan(min(abs(sweep), math.pi - 1e-6) / 2.0)
+        for i in range(m):
+            d = math.hypot(threats[i, 0] - vx, threats[i, 1] - vy)
+            near[k, i] = d < threats[i, 2] + tangent * (1.0 + 1e-9) + 1e-12
+    return tight, near
+
+
 def verdict(traj: Trajectory, speed_mps, limit: TurnLimit, threats=()) -> Verdict:
     """Whether ``traj`` flown at ``speed_mps`` (one speed or one per piece) is flyable.
 
@@ -425,36 +598,36 @@ def verdict(traj: Trajectory, speed_mps, limit: TurnLimit, threats=()) -> Verdic
     """
     v = _piece_speeds(traj, speed_mps)
     threats = list(threats)
-    centre = np.array([(t.x_km, t.y_km) for t in threats], dtype=float).reshape(-1, 2)
-    reach = np.array([t.radius_km for t in threats], dtype=float)
+    arcs = np.flatnonzero(traj.pieces[:, 0] == _ARC)
+    p = traj.pieces[arcs]
+    r, sweep = p[:, 5], p[:, 6]
+    least = {s: limit.radius_km(s) for s in set(v[arcs].tolist())}
+    need = np.array([least[s] for s in v[arcs].tolist()], dtype=float)
+    rows = np.array([(t.x_km, t.y_km, t.radius_km) for t in threats], dtype=float)
+    tight, near = _turn_screen(p, need, rows.reshape(-1, 3), RADIUS_RTOL)
+    loop = np.abs(sweep) >= _FULL_TURN
     problems = []
-    for k in np.flatnonzero(traj.pieces[:, 0] == _ARC):
-        piece = traj.pieces[k]
-        r, sweep, speed = float(piece[5]), float(piece[6]), float(v[k])
-        loop = abs(sweep) >= _FULL_TURN
-        if loop:
+    for m in np.flatnonzero(tight | near.any(axis=1)):
+        piece, speed = p[m], float(v[arcs[m]])
+        if loop[m]:
             where = (float(piece[1]), float(piece[2]))
         else:
-            a, corner, b, c = _arc_geometry(piece)
-            where = (float(corner[0]), float(corner[1]))
-        if r < limit.radius_km(speed) * (1.0 - RADIUS_RTOL):
-            problems.append(Unflyable(where, "radius", r, speed, bank_deg(speed, r)))
-        if loop:
-            continue
-        # the arc lies in the triangle of its corner and tangent points, within its
-        # tangent length of the corner: only threats that reach that far can meet it
-        tangent = r * math.tan(min(abs(sweep), math.pi - 1e-6) / 2.0)
-        near = np.hypot(*(centre - corner).T) < reach + tangent * (1.0 + 1e-9) + 1e-12
-        for i in np.flatnonzero(near):
+            a, corner_m, b, c = _arc_geometry(piece)
+            where = (float(corner_m[0]), float(corner_m[1]))
+        if tight[m]:
+            problems.append(Unflyable(where, "radius", float(r[m]), speed,
+                                      bank_deg(speed, float(r[m]))))
+        for i in np.flatnonzero(near[m]):
             t = threats[i]
-            if _arc_gap_km(t.x_km, t.y_km, a[0], a[1], c[0], c[1], r, sweep) >= t.radius_km:
+            rr, sw = float(r[m]), float(sweep[m])
+            if _arc_gap_km(t.x_km, t.y_km, a[0], a[1], c[0], c[1], rr, sw) >= t.radius_km:
                 continue
-            if (_point_segment_km(t.x_km, t.y_km, a[0], a[1], corner[0], corner[1])
-                    < t.radius_km or _point_segment_km(t.x_km, t.y_km, corner[0], corner[1],
-                                                       b[0], b[1]) < t.radius_km):
+            if (_point_segment_km(t.x_km, t.y_km, a[0], a[1], corner_m[0], corner_m[1])
+                    < t.radius_km or _point_segment_km(t.x_km, t.y_km, corner_m[0],
+                                                       corner_m[1], b[0], b[1]) < t.radius_km):
                 continue
-            clear = _clear_radius_km(a, corner, b, r, sweep, t)
-            problems.append(Unflyable(where, "threat", r, speed,
+            clear = _clear_radius_km(a, corner_m, b, rr, sw, t)
+            problems.append(Unflyable(where, "threat", rr, speed,
                                       bank_deg(speed, clear) if clear > 0 else 90.0, int(i)))
     return Verdict(not problems, tuple(problems))
 

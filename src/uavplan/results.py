@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import os
 import re
 import secrets
@@ -39,8 +40,8 @@ class Candidate:
 
     ``length_km``, ``cost``, ``threat``, ``inside_km`` and ``penalty`` are the mesh path's.
     ``flight`` is the polyline flown (shortcut or not) and its timing; ``trajectory`` is
-    that flight at the UAV's top speed; ``flyable`` its verdict with a bank limit (then
-    flyable at every speed of the range; always true without one); and
+    that flight at the UAV's top speed; ``fastest_flyable_mps`` the top speed at which its
+    turns can be flown with a bank limit (0: at none; ``inf`` without a bank limit); and
     ``flown_planning_cost`` its planning cost on the flown geometry when the flight is
     shortcut (``None`` otherwise).
     """
@@ -54,13 +55,18 @@ class Candidate:
     inside_km: float = 0.0  # length of edges that pass inside a threat
     penalty: float = 0.0  # the keep-out term of the path (see Mesh)
     flight: FlownPath | None = None
-    flyable: bool = True
+    fastest_flyable_mps: float = math.inf
     flown_planning_cost: float | None = None
 
     @property
     def planning_cost(self) -> float:
         """The cost the planners rank by: Eq. 3 plus the keep-out term, of the mesh path."""
         return self.cost + self.penalty
+
+    @property
+    def flyable(self) -> bool:
+        """Whether its turns can be flown at every speed of the UAV's range."""
+        return self.flight is None or self.fastest_flyable_mps >= self.flight.limit.speed_mps[1]
 
     @property
     def ranking_cost(self) -> float:

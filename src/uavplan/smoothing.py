@@ -96,6 +96,12 @@ class Trajectory:
         n = max(int(np.ceil(self.length_km / step_km)), 1)
         return self.at(np.linspace(0.0, self.length_km, n + 1))
 
+    def polyline(self, chords_per_radian: float = 8.0) -> np.ndarray:
+        """The trajectory as a polyline: each line as it is, each arc as equal chords of
+        at most ``1 / chords_per_radian`` of its radius (an eighth: a chord's sagitta is
+        then under 0.2% of the radius)."""
+        return _polyline(self.pieces, float(chords_per_radian))
+
     def then(self, other: Trajectory) -> Trajectory:
         """This trajectory followed by ``other``."""
         pieces = np.concatenate([self.pieces, other.pieces])
@@ -112,6 +118,31 @@ def _cumulative(pieces):
         step = p[5] * abs(p[6]) if p[0] == _ARC else np.hypot(p[3] - p[1], p[4] - p[2])
         cum[k + 1] = cum[k] + step
     return cum
+
+
+@njit(cache=True)
+def _polyline(pieces, chords_per_radian):
+    """:meth:`Trajectory.polyline`: the first point, then each line's end and each arc's
+    chord ends."""
+    chords = np.ones(pieces.shape[0], dtype=np.int64)
+    for k in range(pieces.shape[0]):
+        if pieces[k, 0] == _ARC:
+            chords[k] = max(int(math.ceil(abs(pieces[k, 6]) * chords_per_radian)), 1)
+    out = np.empty((chords.sum() + 1, 2))
+    out[0, 0], out[0, 1] = pieces[0, 1], pieces[0, 2]
+    m = 1
+    for k in range(pieces.shape[0]):
+        kind, x0, y0, a, b, r, sweep = pieces[k]
+        if kind != _ARC:
+            out[m, 0], out[m, 1] = a, b
+            m += 1
+            continue
+        a0 = math.atan2(y0 - b, x0 - a)
+        for j in range(1, chords[k] + 1):
+            ang = a0 + sweep * j / chords[k]
+            out[m, 0], out[m, 1] = a + r * math.cos(ang), b + r * math.sin(ang)
+            m += 1
+    return out
 
 
 def _from_pieces(pieces) -> Trajectory:
@@ -395,13 +426,11 @@ def flown_cost(path, mesh) -> FlownCost:
     finely as the mesh's edges; the keep-out term uses the exact distance from each
     sub-segment to each threat (inside: ``keep_out_per_km`` per km; within
     ``keep_out_margin_km`` of one: ``MARGIN_SHARE`` of that). A trajectory's threat and
-    keep-out terms are measured on chords no longer than an eighth of its smallest radius,
-    its fuel is its length.
+    keep-out terms are measured on its lines and on chords of its arcs no longer than an
+    eighth of their radius (:meth:`Trajectory.polyline`); its fuel is its length.
     """
     if isinstance(path, Trajectory):
-        arcs = path.radii_km
-        step = mesh.spacing_km if not arcs.size else min(mesh.spacing_km, arcs.min() / 8.0)
-        pts = path.sample(step)
+        pts = path.polyline()
     else:
         pts = np.asarray(path, dtype=float).reshape(-1, 2)
     pts = np.ascontiguousarray(pts)
