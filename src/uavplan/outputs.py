@@ -93,6 +93,11 @@ class _PlanUav(_Read):
     min_turn_radius_km: Positive | None = None
     hold: _Hold | None = None
     inside_threat_km: NonNeg = 0.0
+    corners_km: list[XY] = []
+    flown_cost: _Cost | None = None
+    max_bank_deg_flown: NonNeg | None = None
+    max_load_factor: Annotated[float, Field(ge=1, allow_inf_nan=False)] | None = None
+    flyable: StrictBool | None = None
 
     @model_validator(mode="after")
     def _flyable(self) -> _PlanUav:
@@ -138,6 +143,8 @@ class _MissionUav(_Read):
     arrival_s: NonNeg | None = None
     threat_flown: NonNeg = 0.0
     min_turn_radius_km: Positive | None = None
+    max_bank_deg_flown: NonNeg | None = None
+    flyable: StrictBool | None = None
 
     @model_validator(mode="after")
     def _in_time(self) -> _MissionUav:
@@ -195,6 +202,7 @@ def _within_region(checked, plans, sc: Scenario, source: str) -> None:
             where = f"plans[{k}].uavs[{j}]" if len(plans) > 1 or k else f"uavs[{j}]"
             groups.append((f"{where}.waypoints_km", u.waypoints_km))
             groups.append((f"{where}.smoothed_km", u.smoothed_km))
+            groups.append((f"{where}.corners_km", u.corners_km))
             groups += [(f"{where}.candidates[{c}]", x.waypoints_km)
                        for c, x in enumerate(u.candidates)]
     if isinstance(checked, _Mission):
@@ -347,7 +355,8 @@ def _track_length_km(track: list) -> float:
 
 
 def uav_rows(data: dict) -> list[dict]:
-    """Per-UAV numbers: length, speed, ETA, arrival, threat flown and smallest turn radius.
+    """Per-UAV numbers: length, speed, ETA, arrival, threat flown, smallest turn radius, the
+    largest bank it needs and whether it is flyable.
 
     For a result these are the plan's (``threat`` is the planned path's threat cost); for a
     mission, the flown track's, with the speed and ETA of the UAV's last plan.
@@ -369,6 +378,8 @@ def uav_rows(data: dict) -> list[dict]:
             "arrival_s": u.get("arrival_s"),
             "threat": (u.get("cost") or {}).get("threat"),
             "min_turn_radius_km": u.get("min_turn_radius_km"),
+            "max_bank_deg_flown": u.get("max_bank_deg_flown"),
+            "flyable": u.get("flyable"),
             "replans": sum(1 for p in plans_of(data)[1:] if any(v["id"] == uid
                                                                    for v in p["uavs"])),
             "hold_loops": sum((v.get("hold") or {}).get("loops", 0) for v in mine),
@@ -384,6 +395,8 @@ def uav_rows(data: dict) -> list[dict]:
                 "arrival_s": f.get("arrival_s"),
                 "threat": f.get("threat_flown"),
                 "min_turn_radius_km": f.get("min_turn_radius_km"),
+                "max_bank_deg_flown": f.get("max_bank_deg_flown"),
+                "flyable": f.get("flyable"),
             })
         rows.append(row)
     return rows
@@ -398,6 +411,8 @@ _STATUS_WARNINGS = {
     "infeasible": "status infeasible: a UAV has no path to its target",
     "no_simultaneous_arrival": "status no_simultaneous_arrival: the UAVs cannot arrive "
                                "together; each arrives as close to the others as it can",
+    "unflyable": "status unflyable: no set of paths lets every UAV fly its turns within its "
+                 "bank limit; the plan's notes say where and what bank they need",
 }
 
 

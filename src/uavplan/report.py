@@ -137,7 +137,7 @@ def _uav_table(data: dict, sc: Scenario) -> str:
     head = ["UAV", "status", "start km", "target km", "speed range m/s",
             "flown length km" if mission else "length km", "speed m/s", "ETA s",
             "arrival s", "threat flown" if mission else "threat cost", "min turn radius km",
-            "holding loops", "inside threats km"]
+            "max bank deg", "holding loops", "inside threats km"]
     rows = []
     for row in uav_rows(data):
         u = by_id.get(row["id"])
@@ -148,14 +148,21 @@ def _uav_table(data: dict, sc: Scenario) -> str:
             f"{u.speed_mps[0]:g}–{u.speed_mps[1]:g}" if u else "–",
             _f(row["length_km"], ".2f"), _f(row["speed_mps"]), _f(row["eta_s"]),
             _f(row["arrival_s"]), _f(row["threat"], ".3f"),
-            _f(row["min_turn_radius_km"], ".2f"), _f(row["hold_loops"], "d"),
+            _f(row["min_turn_radius_km"], ".2f"), _bank(row),
+            _f(row["hold_loops"], "d"),
             _f(row["inside_threat_km"], ".2f"),
         ])
     note = ("<p class=muted>Speed: the one assigned by the UAV's last plan. Holding loops "
             "and km inside threats: as planned, added up over the UAV's plans.</p>"
             if mission else "")
     return (f"<section><h2>Per-UAV numbers</h2>"
-            f"{_table(head, rows, set(range(5, 13)))}{note}</section>")
+            f"{_table(head, rows, set(range(5, 14)))}{note}</section>")
+
+
+def _bank(row: dict) -> str:
+    """The largest bank a UAV's turns need, marked when it cannot fly them."""
+    text = _f(row.get("max_bank_deg_flown"), ".1f")
+    return f"{text} (unflyable)" if row.get("flyable") is False else text
 
 
 def _warnings(data: dict) -> str:
