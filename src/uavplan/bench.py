@@ -23,8 +23,9 @@ it (the paper's §4 parameters: 20 ants, 20 iterations).
     UAVs planned optimally one after another, longest trip first
     (:func:`uavplan.exact.priority_order`), each avoiding the nodes of those before.
 ``exact``
-    Each UAV's optimal path on its own, conflicts ignored: the lower bound of the team
-    cost that every ``cost_ratio`` divides by.
+    Each UAV's optimal path on its own, conflicts ignored, flown as every planner's paths
+    are (shortcuts, turns at the radius of the speed): the reference team cost that every
+    ``cost_ratio`` divides by.
 ``aco-routing (no turn rule)``
     An external peer, the PyPI package ``aco-routing`` (the ``bench`` extra), run once
     per UAV on the same mesh graph: the nodes, the 8-connected edges and their planning
@@ -53,9 +54,18 @@ with every run (``load_1min_max``): other work on the cores makes threads look s
 Rows
 ----
 ``plan_s_*`` is ``TeamPlan.plan_s`` (mesh built inside it), ``cost_ratio_*`` the team's
-Eq. 3 cost (``sum(u.chosen.cost)``) over the exact one of the same run (``inf`` when a
-UAV has no path), ``shared_nodes`` and ``crossings`` totals over the runs, ``eta_found``
-the runs with an ETA and a path for every UAV, and ``eta_s`` their median ETA.
+cost over the exact planner's of the same run (``inf`` when a UAV has no path),
+``shared_nodes`` and ``crossings`` totals over the runs, ``eta_found`` the runs with an
+ETA and a path for every UAV, and ``eta_s`` their median ETA.
+
+The team cost is Eq. 3 on the flown trajectories (``sum(u.flown_cost.total)``: shortcuts,
+arcs and holding loops, what the UAVs really fly), for the exact planner as for the
+others, so that the ratio compares like with like. The exact planner's paths are optimal
+on the mesh, each on its own; after shortcutting that is no longer a proven bound (another
+mesh path may shortcut better), so a ratio can fall just below 1: read it as the cost
+over that of the independent optima, flown the same way. (The mesh paths' own Eq. 3 costs
+would keep the bound but measure paths no UAV flies.) The aco-routing peer's row is costed
+on its mesh paths (``cs[0].cost``), as it was before the flown cost existed.
 """
 
 from __future__ import annotations
@@ -223,13 +233,15 @@ def _nx(scenario: Scenario) -> int:
 
 def _run_of(plan, scenario: Scenario, **extra) -> Run:
     chosen = [u.chosen for u in plan.uavs]
+    flown = [u.flown_cost for u in plan.uavs]
     nx = _nx(scenario)
     turn = scenario.planner.max_turn_deg
     return Run(
         scenario=scenario.name,
         seed=plan.seed,
         plan_s=plan.plan_s,
-        cost=math.inf if None in chosen else float(sum(c.cost for c in chosen)),
+        cost=math.inf if None in chosen or None in flown
+        else float(sum(f.total for f in flown)),
         shared_nodes=plan.shared_nodes,
         crossings=plan.crossings,
         eta_s=plan.eta_s,
