@@ -184,7 +184,7 @@ class FixedLength:
     flown_km: float
     limit: TurnLimit
 
-    def length_km(self, speed_mps: float | None = None) -> float:
+    def length_km(self, speed_mps: float) -> float:
         """The flown length (the same at every speed)."""
         return self.flown_km
 

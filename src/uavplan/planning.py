@@ -184,11 +184,16 @@ def _unflyable_note(u: UavPlan) -> str:
     """Where a UAV cannot fly its trajectory, and the bank it would need."""
     worst = max(u.verdict.problems, key=lambda p: p.needed_bank_deg)
     x, y = worst.corner_km
-    why = ("an arc cuts into a threat its corner avoids" if worst.reason == "threat"
-           else f"a turn of {worst.radius_km:.3f} km")
+    at = f"at ({x:.2f}, {y:.2f}) km"
+    if worst.reason == "threat":
+        what = (f"{at} its arc cuts into threat {worst.threat}, which the corner keeps out "
+                f"of; one that misses it needs {worst.needed_bank_deg:.1f}° of bank at "
+                f"{worst.speed_mps:.1f} m/s")
+    else:
+        what = (f"{at} it turns on {worst.radius_km:.3f} km at {worst.speed_mps:.1f} m/s, "
+                f"which needs {worst.needed_bank_deg:.1f}° of bank")
     more = len(u.verdict.problems) - 1
-    return (f"{u.id} cannot fly its trajectory: at ({x:.2f}, {y:.2f}) km {why} at "
-            f"{worst.speed_mps:.1f} m/s needs {worst.needed_bank_deg:.1f}° of bank"
+    return (f"{u.id} cannot fly its trajectory: {what}"
             + (f" ({more} more such turn{'s' if more > 1 else ''})" if more else ""))
 
 

@@ -19,8 +19,8 @@ class PlanStatus(StrEnum):
     plan found so far. ``NO_SIMULTANEOUS_ARRIVAL``: no common arrival time exists (no ETA).
     ``INFEASIBLE``: some UAV has no path to its target. ``UNFLYABLE``: the team arrives
     together, but no set of candidates lets every UAV fly its turns (radius at least
-    ``r(v)`` at its speed, no arc into a threat its corner avoids); the UAVs whose
-    trajectories cannot be flown have this status too.
+    ``r(v)`` at its speed, no arc into a threat its corner avoids; only UAVs with a bank
+    limit are judged); the UAVs whose trajectories cannot be flown have this status too.
     """
 
     OK = "ok"
