@@ -183,7 +183,7 @@ def _departure(uav: _Flight, t: float, mesh: Mesh) -> tuple[Departure, float]:
     along = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(wp, axis=0).T))])
     j, pos, _ = _on_polyline(wp, along, p_sw)
     # each node of the plan: where along the corners the UAV comes to it, and from where
-    node_pts = mesh.xy(leg.nodes).astype(float)
+    node_pts = mesh.xy(leg.nodes)
     first = len(leg.flight.waypoints_km) - len(leg.nodes) - (
         0 if np.allclose(leg.flight.waypoints_km[-1], node_pts[-1]) else 1)
     corner_of = {int(w): c for c, w in enumerate(leg.flight.kept)}
