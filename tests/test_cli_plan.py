@@ -61,7 +61,8 @@ def test_plan_the_paper_scenario_end_to_end(tmp_path):
         smoothed = u["smoothed_km"]
         assert smoothed[0] == pytest.approx(wp[0]) and smoothed[-1] == pytest.approx(wp[-1])
         assert _polyline_km(smoothed) == pytest.approx(u["flown_length_km"], rel=1e-3)
-        assert u["min_turn_radius_km"] >= 0.5 - 1e-9
+        # None: a straight trajectory (shortcuts can take a whole path straight)
+        assert u["min_turn_radius_km"] is None or u["min_turn_radius_km"] >= 0.5 - 1e-9
         assert len(data["convergence"][u["id"]]) == sc["planner"]["iterations"]
     conflicts = data["conflicts"]
     assert conflicts["shared_nodes"] == 0
