@@ -27,6 +27,10 @@ from .mesh import allowed_turn
 
 #: Reachable time intervals kept per knot (the earliest ones).
 MAX_INTERVALS = 48
+#: Points of each move the timed search checks (its quarter points, the last its node).
+EDGE_CHECKS = 4
+#: The timed search does not step back onto any of the last this many nodes of its path.
+LOOP_CHECK = 64
 
 
 @njit(cache=True)
@@ -270,13 +274,17 @@ def _is_blocked(head, meta, samples, nxt, px, py, t, radius, half, skip):
 @njit(cache=True)
 def timed_astar(neighbor, cost, step_km, nx, spacing, h, start, head, target, turn, t0_s,
                 s_per_km, head_g, meta, samples, nxt, radius, half, skip_start, skip_end,
-                exempt_km, budget):
+                exempt_km, budget, near_radius, near_km):
     """The cheapest path ``start -> target`` (moves obeying the turning rule, ``head`` the
-    heading into ``start``) whose nodes are not blocked when a UAV leaving ``start`` at
+    heading into ``start``) whose moves (at :data:`EDGE_CHECKS` points each, the last its
+    node) are not blocked when a UAV leaving ``start`` at
     ``t0_s`` and flying ``s_per_km`` seconds a km passes them; ``h`` is a lower bound of
     each node's cost to the target. Within ``exempt_km`` of the start (the target) the
-    samples of the owners in ``skip_start`` (``skip_end``) do not block. Returns the nodes
-    (empty when none is found within ``budget`` expansions)."""
+    samples of the owners in ``skip_start`` (``skip_end``) do not block; within ``near_km``
+    of them the clearance is ``near_radius`` instead of ``radius`` (a wide berth away from
+    the ends keeps the path clear when it is flown a little faster or slower than assumed;
+    at the ends there may be no room for it). Returns the nodes (empty when none is found
+    within ``budget`` expansions)."""
     n = neighbor.shape[0]
     g = np.full(n * 8 + 1, np.inf)
     length = np.zeros(n * 8 + 1)
@@ -290,6 +298,7 @@ def timed_astar(neighbor, cost, step_km, nx, spacing, h, start, head, target, tu
     sx, sy = (start % nx) * spacing, (start // nx) * spacing
     tx, ty = (target % nx) * spacing, (target // nx) * spacing
     e2 = exempt_km * exempt_km
+    n2 = near_km * near_km
     no_skip = np.zeros_like(skip_start)
     expanded = 0
     while size > 0 and expanded < budget:
@@ -317,16 +326,40 @@ def timed_astar(neighbor, cost, step_km, nx, spacing, h, start, head, target, tu
             ku = u * 8 + d
             if not gu < g[ku]:
                 continue
+            # no loop back onto the path's last LOOP_CHECK nodes (a path visits a node once)
+            back = key
+            loop = False
+            for _ in range(LOOP_CHECK):
+                if back < 0:
+                    break
+                if (start if back == root else back // 8) == u:
+                    loop = True
+                    break
+                back = parent[back]
+            if loop:
+                continue
             su = length[key] + step_km[d]
-            px, py = (u % nx) * spacing, (u // nx) * spacing
-            if (px - sx) ** 2 + (py - sy) ** 2 < e2:
-                skip = skip_start
-            elif (px - tx) ** 2 + (py - ty) ** 2 < e2:
-                skip = skip_end
-            else:
-                skip = no_skip
-            if _is_blocked(head_g, meta, samples, nxt, px, py, t0_s + su * s_per_km, radius,
-                           half, skip):
+            # the move checked at its quarter points, the node it ends at the last
+            ox, oy = (node % nx) * spacing, (node // nx) * spacing
+            ux, uy = (u % nx) * spacing, (u // nx) * spacing
+            hit = False
+            for q in range(1, EDGE_CHECKS + 1):
+                f = q / EDGE_CHECKS
+                px, py = ox + f * (ux - ox), oy + f * (uy - oy)
+                ds2 = (px - sx) ** 2 + (py - sy) ** 2
+                dt2 = (px - tx) ** 2 + (py - ty) ** 2
+                if ds2 < e2:
+                    skip = skip_start
+                elif dt2 < e2:
+                    skip = skip_end
+                else:
+                    skip = no_skip
+                clear = near_radius if min(ds2, dt2) < n2 else radius
+                t = t0_s + (length[key] + f * step_km[d]) * s_per_km
+                if _is_blocked(head_g, meta, samples, nxt, px, py, t, clear, half, skip):
+                    hit = True
+                    break
+            if hit:
                 continue
             g[ku] = gu
             length[ku] = su

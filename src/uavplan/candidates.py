@@ -123,9 +123,10 @@ class CandidateSets:
         self.sets: list[list[Candidate]] = [[self._make(i, q) for q in qs]
                                             for i, qs in enumerate(paths)]
 
-    def _make(self, i: int, nodes) -> Candidate:
+    def _make(self, i: int, nodes, shortcuts: bool | None = None) -> Candidate:
         return make_candidate(self.mesh, nodes, self.prefixes[i], self.targets_km[i],
-                              self.limits[i], self.shortcuts, self.headed[i])
+                              self.limits[i], self.shortcuts if shortcuts is None else shortcuts,
+                              self.headed[i])
 
     def __len__(self) -> int:
         return len(self.sets)
@@ -133,13 +134,14 @@ class CandidateSets:
     def __getitem__(self, i: int) -> list[Candidate]:
         return self.sets[i]
 
-    def offer(self, i: int, nodes) -> tuple[int, bool]:
+    def offer(self, i: int, nodes, shortcuts: bool | None = None) -> tuple[int, bool]:
         """Add the path ``nodes`` to UAV ``i``'s candidates unless it is there; its index
-        and whether it is new."""
+        and whether it is new. ``shortcuts=False`` flies it as it is (a detour around other
+        UAVs that shortcuts could straighten back into them)."""
         for k, c in enumerate(self.sets[i]):
             if np.array_equal(nodes, c.nodes):
                 return k, False
-        self.sets[i].append(self._make(i, nodes))
+        self.sets[i].append(self._make(i, nodes, shortcuts))
         return len(self.sets[i]) - 1, True
 
     def options(self) -> list[list[Option]]:

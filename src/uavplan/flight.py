@@ -209,6 +209,11 @@ class FixedLength:
         return (self.flown_km * 1000.0 / speed_mps,
                 (self.flown_km + loop) * 1000.0 / speed_mps)
 
+    def hold_at(self, speed_mps: float, flight_s: float) -> Timing | None:
+        """Holding loops that fill ``flight_s`` at ``speed_mps`` (``None`` when not even
+        one loop fits)."""
+        return _hold_at(speed_mps, flight_s, self.flown_km, self.limit.min_radius_km)
+
     def hold_for(self, flight_s: float) -> Timing:
         vmin, vmax = self.limit.speed_mps
         r = self.limit.min_radius_km
@@ -455,6 +460,12 @@ class FlownPath:
         v = math.sqrt(widest * 1000.0 * G_MPS2 * math.tan(math.radians(self.limit.max_bank_deg)))
         return float(v) if vmin <= v < vmax else (0.0 if v < vmin else float(vmax))
 
+    def hold_at(self, speed_mps: float, flight_s: float) -> Timing | None:
+        """Holding loops of at least ``r(speed_mps)`` that fill ``flight_s`` at
+        ``speed_mps`` (``None`` when not even one loop fits)."""
+        r = self.limit.radius_km(speed_mps)
+        return _hold_at(speed_mps, flight_s, self._length_at(r), r)
+
     def hold_for(self, flight_s: float) -> Timing:
         """Speed, corner radius and holding loops that fill ``flight_s`` exactly (at least
         :meth:`hold_from_s`, or below it by no more than the decider's tolerance of
@@ -482,6 +493,17 @@ class FlownPath:
         extra = v * flight_s / 1000.0 - self._length_at(r)
         loops = max(1, int(math.floor(extra / (2.0 * math.pi * r) + 1e-12)))
         return Timing(float(v), r, loops, float(extra / (2.0 * math.pi * loops)))
+
+
+def _hold_at(speed_mps: float, flight_s: float, length_km: float,
+             radius_km: float) -> Timing | None:
+    """Whole loops of at least ``radius_km``, widened to fill ``flight_s`` at ``speed_mps``
+    after a path of ``length_km``."""
+    extra = speed_mps * flight_s / 1000.0 - length_km
+    loops = int(math.floor(extra / (2.0 * math.pi * radius_km) + 1e-12))
+    if loops < 1:
+        return None
+    return Timing(float(speed_mps), radius_km, loops, float(extra / (2.0 * math.pi * loops)))
 
 
 def _root(f, lo: float, hi: float, model) -> float:

@@ -28,7 +28,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import exact
+from . import exact, separation
 from .flight import FlownPath, TurnLimit, envelope, flown_legs, verdict
 from .mesh import Mesh
 from .planners import Planner, make_planner
@@ -178,7 +178,7 @@ def _departure(uav: _Flight, t: float, mesh: Mesh) -> tuple[Departure, float]:
     k = int(np.clip(np.searchsorted(traj.cum_km, s, side="right") - 1, 0, len(traj.pieces) - 1))
     if traj.pieces[k, 0] == 1:  # on an arc: fly it to its end, where a line begins
         s = float(traj.cum_km[k + 1])
-    t_sw = leg.t0_s + s * 1000.0 / leg.speed_mps
+    t_sw = leg.time_at(s)
     p_sw = traj.at(s)
     wp = leg.flight.corners_km
     along = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(wp, axis=0).T))])
@@ -214,8 +214,11 @@ def _departure(uav: _Flight, t: float, mesh: Mesh) -> tuple[Departure, float]:
         prefix.append(tuple(point))
         at += float(np.hypot(*(point - node_pts[i])))
     # when the UAV reaches the divert node on its old route: the replanning deadline
-    reach_s = t_sw + (at - pos) * 1000.0 / leg.speed_mps
-    return Departure(node, heading, tuple(prefix), t_sw), reach_s
+    reach_s = (t_sw + (at - pos) * 1000.0 / leg.speed_mps if leg.timetable is None
+               else leg.time_at(s + at - pos))
+    # what it flies until it leaves the old trajectory, which the others keep clear of
+    before = separation.window(leg.motion, t, t_sw) if t_sw > t else None
+    return Departure(node, heading, tuple(prefix), t_sw, before), reach_s
 
 
 def _on_polyline(wp: np.ndarray, along: np.ndarray, q: np.ndarray):
@@ -265,19 +268,19 @@ class _MissionRun:
             if u.trajectory is None or not u.speed_mps:
                 start = self.by_id[u.id].start_km
                 state = _Flight(u.id, [_Leg(0.0, smooth_path([start], 1.0), 1.0,
-                                            np.array([self.mesh.node_at(*start)]), None, -1)])
+                                            nodes=np.array([self.mesh.node_at(*start)]))])
                 state.aborted = True
                 self.events.append(Event(0.0, EventKind.ABORT, u.id, None, None, None,
                                          f"no plan at the start: {u.status}"))
             else:
                 state = _Flight(u.id, [_Leg(u.departure_s, u.trajectory, u.speed_mps,
-                                            u.chosen.nodes, u.chosen.flight,
+                                            u.timetable, u.chosen.nodes, u.chosen.flight,
                                             u.start_heading)])
             self.flights.append(state)
         self.eta_s = pre.eta_s
         for state in self.flights:
             state.track.append([0.0, *map(float, state.position(0.0)),
-                                state.legs[0].speed_mps])
+                                state.legs[0].speed_at(0.0)])
 
     def replan(self, t: float, cause: str, hit: list[int]) -> None:
         """The whole team replans at ``t`` from its divert nodes (``hit``: the threats)."""
@@ -301,8 +304,8 @@ class _MissionRun:
                                          f"replanning failed ({up.status}); keeps its old plan"))
                 continue
             x.legs = [leg for leg in x.legs if leg.t0_s <= t + 1e-12]
-            x.legs.append(_Leg(dep.offset_s, up.trajectory, up.speed_mps, up.chosen.nodes,
-                               up.chosen.flight, dep.heading))
+            x.legs.append(_Leg(dep.offset_s, up.trajectory, up.speed_mps, up.timetable,
+                               up.chosen.nodes, up.chosen.flight, dep.heading))
         detail = (f"{cause} of threat{'s' if len(hit) > 1 else ''} "
                   f"{', '.join(map(str, hit))}: team replans, status {plan.status}")
         inside = [x.id for x in flying if self.mesh.in_threat(*x.position(t))]
@@ -381,12 +384,13 @@ class _MissionRun:
             if leg.end_s <= t_next + 1e-9 and leg.t0_s <= t_next:
                 x.arrival_s = leg.end_s
                 p = leg.trajectory.at(leg.trajectory.length_km)
-                x.track.append([leg.end_s, float(p[0]), float(p[1]), leg.speed_mps])
+                x.track.append([leg.end_s, float(p[0]), float(p[1]), leg.speed_at(leg.end_s)])
                 self.events.append(Event(leg.end_s, EventKind.ARRIVE, x.id, None, self.eta_s,
                                          None, f"{x.id} at its target"))
             else:
                 p = x.position(t_next)
-                x.track.append([t_next, float(p[0]), float(p[1]), x.leg_at(t_next).speed_mps])
+                x.track.append([t_next, float(p[0]), float(p[1]),
+                                x.leg_at(t_next).speed_at(t_next)])
 
     def run(self, progress: Callable[[float, float | None], None] | None = None) -> None:
         """Fly until every UAV has arrived or been aborted."""
@@ -473,7 +477,8 @@ class _MissionRun:
             uavs=tuple(flights),
             threats=tuple(threats),
             arrival_spread_s=max(arrivals) - min(arrivals) if arrivals else None,
-            min_separation_km=_min_separation(self.flights),
+            min_separation_km=_min_separation(self.flights,
+                                              self.scenario.planner.separation_km),
             simulate_s=elapsed_s,
             status=MissionStatus.OK if len(arrivals) == len(self.flights)
             else MissionStatus.ABORTED,
@@ -552,17 +557,19 @@ def _detection(uavs, disc: ThreatDisc, sensor: float, t0: float, t1: float) -> f
     return first
 
 
-def _min_separation(uavs) -> float | None:
-    """Closest approach of any two UAVs at equal (grid) times while both fly."""
-    tracks = [{round(p[0], 9): p[1:3] for p in x.track} for x in uavs]
-    best = None
-    for i in range(len(tracks)):
-        for j in range(i + 1, len(tracks)):
-            common = tracks[i].keys() & tracks[j].keys()
-            if not common:
-                continue
-            a = np.array([tracks[i][t] for t in sorted(common)])
-            b = np.array([tracks[j][t] for t in sorted(common)])
-            d = float(np.hypot(*(a - b).T).min())
-            best = d if best is None else min(best, d)
-    return best
+def _flown_motion(flight: _Flight) -> np.ndarray:
+    """Where a UAV was when, over the whole mission (:mod:`uavplan.separation`): each leg
+    until the next one began."""
+    legs = []
+    for leg in flight.legs:
+        table = leg.timetable
+        legs.append(separation.Leg(leg.trajectory, leg.t0_s, leg.speed_mps) if table is None
+                    else separation.Leg(leg.trajectory, leg.t0_s, table.speeds_mps,
+                                        table.s_km[:-1]))
+    return separation.mission_motion(legs)
+
+
+def _min_separation(flights: list[_Flight], separation_km: float) -> float | None:
+    """The closest approach of any two UAVs at the same instant over the mission, exempt
+    times excluded (:func:`uavplan.separation.min_separation_km`)."""
+    return separation.min_separation_km([_flown_motion(x) for x in flights], separation_km)

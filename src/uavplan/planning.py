@@ -17,12 +17,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import separation
 from .candidates import CandidateSets, make_candidate
 from .coordination import Decision, decide, team_conflicts
 from .flight import FlownPath, Timing, TurnLimit, envelope, verdict
 from .mesh import Mesh, turn_steps
 from .planners import Planner, PlannerResult, Query, make_planner
-from .repair import repair_conflicts
+from .repair import Flown, repair_conflicts, separate_in_space_time, stand_ins
 from .results import TeamPlan, UavPlan
 from .scenario import Scenario, Uav
 from .smoothing import flown_cost
@@ -30,7 +31,7 @@ from .statuses import PlannerStatus, PlanStatus
 from .stop import within
 from .threats import segment_threat_cost
 
-__all__ = ["Departure", "plan_team", "make_candidate", "min_separation_km"]
+__all__ = ["Departure", "plan_team", "make_candidate"]
 
 
 @dataclass(frozen=True)
@@ -42,12 +43,15 @@ class Departure:
     before it reaches ``node`` (its exact start when that is not a node, or, when
     replanning, the point where it leaves its old trajectory and the old corners up to
     the divert node); ``offset_s`` is the mission time at which it is at the first of them.
+    ``before`` is the motion it flies until then (:mod:`uavplan.separation`: replanning,
+    the rest of its old leg), which the space-time deconfliction keeps the others clear of.
     """
 
     node: int
     heading: int = -1
     prefix_km: tuple[tuple[float, float], ...] = ()
     offset_s: float = 0.0
+    before: np.ndarray | None = None
 
 
 #: Chords a holding circle is checked against the threats with.
@@ -83,11 +87,38 @@ def _planner_of(scenario: Scenario, algorithm: str | None, planner, colonies) ->
     return make_planner(algorithm or scenario.planner.algorithm, scenario.planner)
 
 
+class _Flights:
+    """The trajectory each UAV flies under a decision: its chosen candidate's flight at its
+    timing, holding loops first (on the side that crosses less threat, then, where that
+    does not decide, the side that keeps farther from ``avoid_km[i]``). Memoised: the
+    space-time repair asks again for the same choices."""
+
+    def __init__(self, mesh: Mesh, cands, avoid_km=None) -> None:
+        self.mesh, self.cands, self.avoid_km = mesh, cands, avoid_km
+        self._memo: dict = {}
+
+    def __call__(self, i: int, a: int, timing: Timing) -> tuple:
+        """``(trajectory, hold, threat of one loop)``; ``hold`` is ``(loops, radius,
+        clockwise)`` or ``None``."""
+        key = (i, a, timing)
+        if key not in self._memo:
+            flight = self.cands[i][a].flight
+            if timing.hold_loops:
+                avoid = None if self.avoid_km is None else self.avoid_km[i]
+                traj, clockwise, threat = _held_trajectory(self.mesh, flight, timing, avoid)
+                hold = (timing.hold_loops, timing.hold_radius_km, clockwise)
+            else:
+                traj, hold, threat = flight.trajectory(timing), None, 0.0
+            self._memo[key] = (traj, hold, threat)
+        return self._memo[key]
+
+
 def _uav_plans(mesh, uavs, departures, cands, decision: Decision, found: PlannerResult,
-               notes: list[str]) -> list[UavPlan]:
+               notes: list[str], flights: _Flights, tables=None) -> list[UavPlan]:
     """Each UAV's plan from the decision: its status, its flown trajectory (holding loops,
     on the side that crosses less threat, then the chosen path with corners at the radius
-    of its speed), its timing, and what that trajectory costs and asks of the aircraft."""
+    of its speed), its timing (and ``tables[i]``, its timetable, where it has one), and
+    what that trajectory costs and asks of the aircraft."""
     timed_out = found.status == PlannerStatus.TIMEOUT
     plans = []
     for i, u in enumerate(uavs):
@@ -105,14 +136,11 @@ def _uav_plans(mesh, uavs, departures, cands, decision: Decision, found: Planner
         timing = decision.timing[i]
         if chosen is not None:
             traj = chosen.trajectory
-            if timing is not None and timing.hold_loops:
-                traj, clockwise, threat = _held_trajectory(mesh, chosen.flight, timing)
+            if timing is not None and a is not None:
+                traj, hold, threat = flights(i, a, timing)
                 if threat > 0:
                     notes.append(f"{u.id}: its holding loop passes through a threat either "
                                  "way round")
-                hold = (timing.hold_loops, timing.hold_radius_km, clockwise)
-            elif timing is not None:
-                traj = chosen.flight.trajectory(timing)
         speed = decision.speed_mps[i]
         shape = judged = None
         if traj is not None and speed:
@@ -127,6 +155,7 @@ def _uav_plans(mesh, uavs, departures, cands, decision: Decision, found: Planner
             arrival = decision.eta_s
         else:
             arrival = departures[i].offset_s + traj.length_km * 1000.0 / speed
+        table = tables[i] if tables is not None else None
         plans.append(
             UavPlan(
                 id=u.id,
@@ -145,6 +174,7 @@ def _uav_plans(mesh, uavs, departures, cands, decision: Decision, found: Planner
                 flown_cost=flown_cost(traj, mesh) if traj is not None else None,
                 envelope=shape,
                 verdict=judged,
+                timetable=table if table is not None and table.changes else None,
             )
         )
     return plans
@@ -260,9 +290,14 @@ def plan_team(
                           [u.target_km for u in uavs], [TurnLimit.of(u) for u in uavs],
                           p.shortcut, [d.heading >= 0 for d in departures])
 
-    def decide_now(seeds) -> Decision:
+    nodes = p.deconfliction == "nodes"
+
+    def decide_now(seeds, not_before_s=None) -> Decision:
+        options = cands.options()
+        # space-time and none: the decider chooses without the shared-node rule
+        free = None if nodes else np.zeros((sum(map(len, options)),) * 2, dtype=np.int64)
         return decide(
-            cands.options(),
+            options,
             [tuple(u.speed_mps) for u in uavs],
             [u.min_turn_radius_km for u in uavs],
             [d.offset_s for d in departures],
@@ -273,49 +308,90 @@ def plan_team(
             eta=p.eta,
             seeds=seeds,
             conflict_cost=p.conflict_cost,
+            conflicts=free,
+            not_before_s=not_before_s,
         )
 
-    if p.repair and planner.repairs:
+    space_time = p.deconfliction == "space-time"
+    starts_km = np.array([d.prefix_km[0] if d.prefix_km else mesh.xy(d.node)
+                          for d in departures], dtype=float).reshape(-1, 2)
+    avoid = ([np.delete(starts_km, i, axis=0) for i in range(len(uavs))] if space_time
+             else None)
+    flights = _Flights(mesh, cands, avoid)
+    tables = None
+    before = [d.before for d in departures]
+    if nodes and p.repair and planner.repairs:
         decision, notes = repair_conflicts(query, cands, decide_now, stop, query.ids)
+    elif space_time and p.repair and planner.repairs:
+        notes = stand_ins(query, cands, query.ids)
+        separated = separate_in_space_time(
+            query, cands, lambda later: decide_now([], later),
+            lambda d: _flown(d, uavs, departures, flights), p.separation_km, stop, query.ids,
+            before, p.speed_profiles)
+        decision, tables = separated.decision, separated.tables
     else:
         decision, notes = decide_now([]), []
-    plans = _uav_plans(mesh, uavs, departures, cands, decision, found, notes)
+    plans = _uav_plans(mesh, uavs, departures, cands, decision, found, notes, flights, tables)
     timed_out = found.status == PlannerStatus.TIMEOUT
     shared, cross = team_conflicts([u.chosen.nodes for u in plans if u.chosen], mesh.nx)
+    checked = separation.check_team(
+        [separation.after(d.before, u.motion) for u, d in zip(plans, departures, strict=True)],
+        p.separation_km, query.ids)
+    violations = checked.violations
+    status = _team_status(decision, plans, timed_out)
+    if space_time and violations and status == PlanStatus.OK:
+        status = PlanStatus.CONFLICT
     return TeamPlan(
         scenario=scenario.name,
         planner=planner.name,
         planner_status=found.status,
         seed=int(seed),
-        status=_team_status(decision, plans, timed_out),
+        status=status,
         eta_s=decision.eta_s,
         uavs=tuple(plans),
         shared_nodes=shared,
         crossings=cross,
-        min_separation_km=min_separation_km(plans) if decision.eta_s is not None else None,
+        min_separation_km=checked.min_separation_km if decision.eta_s is not None else None,
         conflict_pairs=[(uavs[i].id, uavs[j].id, k) for i, j, k in decision.conflicts],
         common_windows_s=decision.common,
         convergence={u.id: list(c) for u, c in zip(uavs, found.convergence, strict=True)},
         plan_s=time.perf_counter() - t0,
         threat_weight=mesh.threat_weight,
-        notes=notes + _team_notes(decision, plans),
+        notes=notes + _team_notes(decision, plans) + _conflict_notes(violations, space_time,
+                                                                     p.separation_km),
         scenario_data=scenario.model_dump(mode="json"),
+        separation_km=p.separation_km,
+        violations=violations,
     )
 
 
-def min_separation_km(plans: list[UavPlan], step_s: float = 0.5) -> float | None:
-    """Closest approach of any two UAVs flying their plans, sampled every ``step_s``."""
-    flying = [u for u in plans if u.trajectory is not None and u.speed_mps and u.arrival_s]
-    if len(flying) < 2:
-        return None
-    t_end = max(u.arrival_s for u in flying)
-    t_start = min(u.departure_s for u in flying)
-    t = np.arange(t_start, t_end + step_s, step_s)
-    t[-1] = min(t[-1], t_end)
-    pos = np.stack([u.trajectory.at(u.speed_mps * (t - u.departure_s) / 1000.0) for u in flying])
-    best = np.inf
-    for i in range(len(flying)):
-        d = np.hypot(*(pos[i + 1:] - pos[i]).transpose(2, 0, 1))
-        if d.size:
-            best = min(best, float(d.min()))
-    return best
+def _flown(decision: Decision, uavs, departures, flights: _Flights) -> list[Flown]:
+    """Each UAV's flight under a decision, as the space-time repair sees it."""
+    out = []
+    for i, (u, d) in enumerate(zip(uavs, departures, strict=True)):
+        a, timing = decision.choice[i], decision.timing[i]
+        if a is None or timing is None:
+            out.append(Flown(None, d.offset_s, None, tuple(u.speed_mps)))
+            continue
+        traj = flights(i, a, timing)[0]
+        arrival = (decision.eta_s if decision.eta_s is not None
+                   else d.offset_s + traj.length_km * 1000.0 / timing.speed_mps)
+        out.append(Flown(traj, d.offset_s, arrival, tuple(u.speed_mps), timing,
+                         flights.cands[i][a].flight))
+    return out
+
+
+def _conflict_notes(violations, space_time: bool, separation_km: float) -> list[str]:
+    """What the user should know of UAVs closer than the separation: one note per pair."""
+    pairs: dict = {}
+    for v in violations:
+        pairs.setdefault(tuple(v.uavs), []).append(v)
+    notes = []
+    for (a, b), vs in pairs.items():
+        worst = min(vs, key=lambda v: v.distance_km)
+        x, y = worst.at_km
+        notes.append(f"{a} and {b} come within {worst.distance_km:.2f} km of each other "
+                     f"(separation {separation_km:g} km) at t = {worst.t_s:.1f} s near "
+                     f"({x:.1f}, {y:.1f}) km" + ("" if space_time else
+                                                 "; deconfliction is not space-time"))
+    return notes

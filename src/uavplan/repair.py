@@ -30,11 +30,13 @@ from . import exact, retiming
 from . import separation as sep_mod
 from .candidates import CandidateSets
 from .coordination import Decision
+from .mesh import allowed_turn
 from .planners import Query
 from .smoothing import Trajectory
 from .stop import Stop
 
-__all__ = ["repair_conflicts", "EXTRA_ORDERS", "EXTRA_ORDERS_UAVS", "REROUTE_ROUNDS"]
+__all__ = ["repair_conflicts", "stand_ins", "separate_in_space_time", "Flown", "Separated",
+           "EXTRA_ORDERS", "EXTRA_ORDERS_UAVS", "REROUTE_ROUNDS"]
 
 #: While nodes are still shared, the repair also offers the prioritized plans that put
 #: each of the ``EXTRA_ORDERS`` UAVs sharing most first, and last, for teams of at most
@@ -70,7 +72,7 @@ class _Occupancy:
         return bool((shared > 0).any())
 
 
-def _stand_ins(query: Query, cands: CandidateSets, ids) -> list[str]:
+def stand_ins(query: Query, cands: CandidateSets, ids) -> list[str]:
     """UAVs without a candidate (every ant of the colony died) get their exact path."""
     notes = []
     for i, found in enumerate(cands.sets):
@@ -130,7 +132,7 @@ def repair_conflicts(query: Query, cands: CandidateSets, decide: Decide, stop: S
                      ids) -> tuple[Decision, list[str]]:
     """The decider's choice after repairing (see the module's steps), and notes for the
     user (UAV ``i`` is named ``ids[i]``)."""
-    notes = _stand_ins(query, cands, ids)
+    notes = stand_ins(query, cands, ids)
     seeds: list[list[int | None]] = []
     decision = decide(seeds)
     n = len(cands)
@@ -168,12 +170,14 @@ def repair_conflicts(query: Query, cands: CandidateSets, decide: Decide, stop: S
 class Flown:
     """What the space-time repair needs of a UAV under a decision: its flown trajectory
     (holding loops included; ``None`` if it does not fly), when it departs and arrives,
-    and its speed range."""
+    its speed range, its timing and the flight it is timed by (see :mod:`uavplan.flight`)."""
 
     trajectory: Trajectory | None
     departure_s: float
     arrival_s: float | None
     speed_range_mps: tuple[float, float]
+    timing: object = None
+    flight: object = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -192,30 +196,67 @@ class Separated:
 ETA_STEPS = (0.0, 0.05, 0.1, 0.2)
 #: Expansions a timed reroute may spend, per (node, heading) state of the mesh.
 REROUTE_BUDGET = 4
+#: Timed searches per reroute at most (each at the speed the last one's path takes).
+REROUTE_SPEED_TRIES = 3
+#: What a timed reroute keeps beyond the separation away from its ends (km, at least the
+#: mesh spacing): flown a little faster or slower than the search assumed, it stays clear.
+REROUTE_BERTH_KM = 1.0
 
 
 def _timed_reroute(query: Query, k: int, flown: Flown, scheduler, separation_km: float,
                    heuristic: dict) -> np.ndarray:
     """UAV ``k``'s cheapest path that keeps clear of where the UAVs timed so far are when it
-    passes, flying at its present speed; empty when there is none."""
+    passes, flying at the speed that path takes to arrive on time (the search assumes a
+    speed, and is run again at the speed its path takes while their lengths differ by
+    more than 1%); empty when there is none."""
     mesh = query.mesh
     target = int(query.targets[k])
     if target not in heuristic:
         blocked = np.zeros(mesh.n_nodes, dtype=np.bool_)
         heuristic[target] = S.node_cost_to_go(mesh.neighbor, mesh.cost, target, blocked)
-    s_per_km = (flown.arrival_s - flown.departure_s) / max(flown.trajectory.length_km, 1e-9)
+    flight_s = flown.arrival_s - flown.departure_s
+    length = flown.trajectory.length_km
     skip = scheduler._skip(k, np.array([mesh.xy(int(query.starts[k])), mesh.xy(target)]))
     skip[:, k] = True
-    vmin = flown.speed_range_mps[0]
-    half = retiming.SAMPLE_S / 2.0 + mesh.spacing_km * 1000.0 / (2.0 * vmin)
-    path = ST.timed_astar(mesh.neighbor, mesh.cost, mesh.step_km, mesh.nx, mesh.spacing_km,
-                          heuristic[target], int(query.starts[k]), int(query.headings[k]),
-                          target, query.turn, flown.departure_s, s_per_km, *scheduler.grid,
-                          scheduler.radius + mesh.spacing_km / 2.0, half, skip[0], skip[1],
-                          separation_km, REROUTE_BUDGET * mesh.n_nodes * 8)
-    if len(path) == 0 or len(np.unique(path)) < len(path):
-        return np.empty(0, dtype=np.int64)
-    return path
+    found = np.empty(0, dtype=np.int64)
+    for _ in range(REROUTE_SPEED_TRIES):
+        path = ST.timed_astar(mesh.neighbor, mesh.cost, mesh.step_km, mesh.nx,
+                              mesh.spacing_km, heuristic[target], int(query.starts[k]),
+                              int(query.headings[k]), target, query.turn, flown.departure_s,
+                              flight_s / max(length, 1e-9), *scheduler.grid,
+                              separation_km + max(REROUTE_BERTH_KM, mesh.spacing_km),
+                              retiming.SAMPLE_S / 2.0, skip[0], skip[1], separation_km,
+                              REROUTE_BUDGET * mesh.n_nodes * 8,
+                              separation_km + retiming.TIGHT_KM, 3.0 * separation_km)
+        path = _without_loops(mesh, path, int(query.headings[k]), query.turn)
+        if len(path) == 0:
+            break  # the last path found stands
+        found = path
+        now = float(mesh.step_km[mesh.directions(path)].sum())
+        if abs(now - length) <= 0.01 * length:
+            break
+        length = now
+    return found
+
+
+def _without_loops(mesh, path: np.ndarray, heading: int, turn: int) -> np.ndarray:
+    """``path`` with each loop cut out (a timed search may circle to let another UAV pass;
+    a path visits each node once, and the timetable waits by flying slower instead), or
+    empty when a cut would break the turning rule."""
+    path = [int(u) for u in path]
+    while len(set(path)) < len(path):
+        seen: dict[int, int] = {}
+        for j, u in enumerate(path):
+            if u in seen:
+                i = seen[u]
+                break
+            seen[u] = j
+        path = path[: i + 1] + path[j + 1:]
+        if i < len(path) - 1:
+            into = heading if i == 0 else mesh.direction(path[i - 1], path[i])
+            if not allowed_turn(into, mesh.direction(path[i], path[i + 1]), turn):
+                return np.empty(0, dtype=np.int64)
+    return np.array(path, dtype=np.int64)
 
 
 SpaceTimeDecide = Callable[["float | None"], Decision]
@@ -229,29 +270,31 @@ HOLD_SLACK = 0.2
 def _hold_slack(decision: Decision, flown: list[Flown]) -> Decision:
     """The decision with each holding UAV's speed raised to :data:`HOLD_SLACK` of its
     range (the same ETA; more, or wider, loops)."""
-    speeds, holds = list(decision.speed_mps), list(decision.hold)
-    for k, (hold, f) in enumerate(zip(decision.hold, flown, strict=True)):
-        if hold is None or f.trajectory is None or f.arrival_s is None:
+    timings = list(decision.timing)
+    for k, f in enumerate(flown):
+        t = timings[k]
+        if t is None or not t.hold_loops or f.arrival_s is None:
             continue
         vmin, vmax = f.speed_range_mps
         want = vmin + HOLD_SLACK * (vmax - vmin)
-        if speeds[k] >= want:
-            continue
-        loops, radius = hold
-        path_km = f.trajectory.length_km - 2.0 * np.pi * radius * loops
-        extra = want * (f.arrival_s - f.departure_s) / 1000.0 - path_km
-        more = max(loops, int(np.floor(extra / (2.0 * np.pi * radius) + 1e-12)))
-        speeds[k] = want
-        holds[k] = (more, extra / (2.0 * np.pi * more))
-    return replace(decision, speed_mps=speeds, hold=holds)
+        if t.speed_mps < want:
+            timings[k] = f.flight.hold_at(want, f.arrival_s - f.departure_s) or t
+    return replace(decision, timing=timings, speed_mps=[t.speed_mps if t else None
+                                                        for t in timings],
+                   hold=[(t.hold_loops, t.hold_radius_km) if t and t.hold_loops else None
+                         for t in timings])
 
 
-def _time_team(query, cands, decision, flown, separation_km, fixed, stop, reroute,
-               heuristic, first=()):
+def _time_team(query, cands, decision, flown, separation_km, before, stop, reroute,
+               heuristic, first=(), profiles=True):
     """One pass of prioritized planning in time (:mod:`uavplan.retiming`); with
     ``reroute``, a UAV that cannot be timed on its path is rerouted around the UAVs timed
     before it (a timed A*) and timed on the new path. Returns the decision (with the
-    reroutes chosen), the flights, the timetables and the UAVs left untimed."""
+    reroutes chosen), the flights, the timetables and the UAVs left untimed. The UAVs
+    ``first`` are timed first, the others by least slack. Without ``profiles`` every UAV
+    keeps its constant speed (a timetable only checks it). ``before[k]`` is what UAV ``k``
+    flies before its departure (replanning: the rest of its old leg), which the others
+    keep clear of."""
     n = len(flown)
     trajs = [f.trajectory for f in flown]
     deps = [f.departure_s for f in flown]
@@ -270,52 +313,76 @@ def _time_team(query, cands, decision, flown, separation_km, fixed, stop, rerout
     ends = [(query.mesh.xy(int(query.starts[k])), query.mesh.xy(int(query.targets[k])))
             for k in range(n)]
     capacity = 2 * retiming.sample_capacity(trajs, deps, arrs)  # reroutes may be longer
+    capacity += sum(len(sep_mod.track(m, retiming.SAMPLE_S)) for m in before if m is not None)
     scheduler = retiming.Scheduler(extent, capacity, n, ends, separation_km,
-                                   max(r[1] for r in ranges), fixed)
-    choice, speeds, holds = list(decision.choice), list(decision.speed_mps), list(decision.hold)
+                                   max(r[1] for r in ranges))
+    for k, m in enumerate(before):
+        if m is not None:
+            scheduler.add(k, m)
+    choice, timings = list(decision.choice), list(decision.timing)
     flown = list(flown)
     # holding loops first: every UAV keeps clear of a holding circle while it may be flown
-    hold_km = [2.0 * np.pi * holds[k][1] * holds[k][0] if holds[k] else 0.0 for k in range(n)]
-    hold_s = [hold_km[k] * 1000.0 / speeds[k] if hold_km[k] else 0.0 for k in range(n)]
+    hold_km = [2.0 * np.pi * t.hold_radius_km * t.hold_loops if t else 0.0 for t in timings]
     for k in flying:
         if hold_km[k]:
-            circle = trajs[k].at(np.linspace(0.0, 2.0 * np.pi * holds[k][1], 64))
+            circle = trajs[k].at(np.linspace(0.0, 2.0 * np.pi * timings[k].hold_radius_km, 64))
             ST.add_area(*scheduler.grid, circle, deps[k],
                         deps[k] + hold_km[k] * 1000.0 / ranges[k][0], float(k))
+
+    def timetable(k: int, trajectory, timing, flight):
+        """With room to spare first, else keeping the separation alone."""
+        speeds = ranges[k] if profiles else (timing.speed_mps,) * 2
+        cap = timing.speed_mps if flight.limit.speed_dependent else None
+        for tight in (False, True):
+            table = scheduler.timetable(k, trajectory, deps[k], arrs[k], speeds, hold_km[k],
+                                        cap, tight)
+            if table is not None:
+                return table
+        return None
+
     failed = []
     order = retiming.slack_order(trajs, deps, arrs, ranges)
     order = [k for k in first if k in order] + [k for k in order if k not in first]
     for k in order:
-        table = None if stop() else scheduler.timetable(k, flown[k].trajectory, deps[k],
-                                                        arrs[k], ranges[k], hold_km[k],
-                                                        hold_s[k])
+        f = flown[k]
+        table = None if stop() else timetable(k, f.trajectory, f.timing, f.flight)
         if table is None and reroute and not hold_km[k] and not stop():
-            path = _timed_reroute(query, k, flown[k], scheduler, separation_km, heuristic)
+            path = _timed_reroute(query, k, f, scheduler, separation_km, heuristic)
             if len(path):
-                a, _ = cands.offer(k, path)
-                new = cands[k][a].trajectory
-                speed = new.length_km * 1000.0 / (arrs[k] - deps[k])
-                if ranges[k][0] <= speed <= ranges[k][1] and a != choice[k]:
-                    table = scheduler.timetable(k, new, deps[k], arrs[k], ranges[k])
+                a, _ = cands.offer(k, path, shortcuts=False)
+                flight = cands[k][a].flight
+                lo, hi = flight.window_s()
+                flight_s = arrs[k] - deps[k]
+                if a != choice[k] and lo <= flight_s <= hi:
+                    timing = flight.speed_for(flight_s)
+                    new = flight.trajectory(timing)
+                    table = timetable(k, new, timing, flight)
                     if table is not None:
-                        choice[k], speeds[k], holds[k] = a, speed, None
-                        flown[k] = Flown(new, deps[k], flown[k].arrival_s, ranges[k])
+                        choice[k], timings[k] = a, timing
+                        flown[k] = Flown(new, deps[k], f.arrival_s, ranges[k], timing, flight)
         if table is None:
             failed.append(k)
             table = retiming.Timetable.constant(flown[k].trajectory.length_km, deps[k],
                                                 arrs[k])
         tables[k] = table
-        scheduler.add(k, table.motion(flown[k].trajectory), from_s=deps[k] + hold_s[k])
-    decision = replace(decision, choice=choice, speed_mps=speeds, hold=holds)
+        hold_s = table.time_at(hold_km[k]) if hold_km[k] else -np.inf
+        scheduler.add(k, table.motion(flown[k].trajectory), from_s=hold_s)
+    decision = replace(decision, choice=choice, timing=timings,
+                       speed_mps=[t.speed_mps if t else None for t in timings],
+                       hold=[(t.hold_loops, t.hold_radius_km) if t and t.hold_loops else None
+                             for t in timings])
     return decision, flown, tables, failed
 
 
 def separate_in_space_time(query: Query, cands: CandidateSets, decide: SpaceTimeDecide,
                            fly: Callable[[Decision], list[Flown]], separation_km: float,
-                           stop: Stop, ids, fixed: Sequence[np.ndarray] = ()) -> Separated:
+                           stop: Stop, ids, before: Sequence[np.ndarray | None] | None = None,
+                           profiles: bool = True) -> Separated:
     """Keep every pair of UAVs ``separation_km`` apart at every instant.
 
-    The decider's choice (the cheapest, conflicts aside) is timed UAV after UAV so that
+    ``before[k]`` is the motion UAV ``k`` flies before its departure (when replanning: the
+    rest of its old leg, holding loops included); every other UAV keeps clear of it. The
+    decider's choice (the cheapest, conflicts aside) is timed UAV after UAV so that
     each keeps clear of those before it (:func:`uavplan.retiming.schedule_team`'s
     prioritized planning in time), and the result is checked exactly
     (:func:`uavplan.separation.check_team`). Where conflicts remain, a later ETA is tried
@@ -326,6 +393,7 @@ def separate_in_space_time(query: Query, cands: CandidateSets, decide: SpaceTime
     the cheapest).
     """
     heuristic: dict[int, np.ndarray] = {}
+    before = [None] * len(cands) if before is None else list(before)
     best = None
     earliest = decide(None)
     levels = [None]
@@ -338,13 +406,12 @@ def separate_in_space_time(query: Query, cands: CandidateSets, decide: SpaceTime
             decision = earliest if later is None else decide(later)
             decision = _hold_slack(decision, fly(decision))
             decision, flown, tables, failed = _time_team(
-                query, cands, decision, fly(decision), separation_km, fixed, stop, reroute,
-                heuristic, stuck.get(level, ()) if reroute else ())
+                query, cands, decision, fly(decision), separation_km, before, stop, reroute,
+                heuristic, stuck.get(level, ()) if reroute else (), profiles)
             stuck.setdefault(level, failed)
-            motions = [t.motion(f.trajectory) if t is not None else None
-                       for t, f in zip(tables, flown, strict=True)]
-            checked = sep_mod.check_team([*motions, *fixed], separation_km,
-                                         [*ids, *range(len(ids), len(ids) + len(fixed))])
+            motions = [sep_mod.after(b, t.motion(f.trajectory)) if t is not None else None
+                       for t, f, b in zip(tables, flown, before, strict=True)]
+            checked = sep_mod.check_team(motions, separation_km, ids)
             pairs = len({v.uavs for v in checked.violations})
             cost = sum(cands[i][a].planning_cost for i, a in enumerate(decision.choice)
                        if a is not None)

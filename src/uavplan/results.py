@@ -13,7 +13,9 @@ from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
+from . import separation
 from .costing import eq3
+from .retiming import Timetable
 from .smoothing import FlownCost, Trajectory
 from .statuses import EventKind, FlightStatus, MissionStatus, PlannerStatus, PlanStatus
 
@@ -31,6 +33,8 @@ MISSION_FORMAT = "uavplan-mission/1"
 
 #: Spacing of the densely sampled smoothed path in result files.
 SAMPLE_KM = 0.1
+#: Longest step (s) between two points of a UAV's 4-D ``track`` in result files.
+TRACK_S = 1.0
 
 
 @dataclass(frozen=True, eq=False)
@@ -111,6 +115,16 @@ class UavPlan:
     flown_cost: FlownCost | None = None
     envelope: Envelope | None = None
     verdict: Verdict | None = None
+    timetable: Timetable | None = None  # a speed profile; None: constant speed_mps
+
+    @property
+    def motion(self) -> np.ndarray | None:
+        """Where the UAV is when (:mod:`uavplan.separation`); ``None`` if it does not fly."""
+        if self.trajectory is None or not self.speed_mps:
+            return None
+        if self.timetable is not None:
+            return self.timetable.motion(self.trajectory)
+        return separation.motion(self.trajectory, self.departure_s, self.speed_mps)
 
     def window_s(self, c: Candidate) -> tuple[float, float]:
         """When candidate ``c`` can arrive flown without holding loops (Eq. 4 on its flight)."""
@@ -151,9 +165,23 @@ class UavPlan:
             **_flyability(self.envelope, self.verdict),
             "hold": {"loops": self.hold[0], "radius_km": self.hold[1],
                      "clockwise": self.hold[2]} if self.hold else None,
+            "speed_profile": _profile(self.timetable, traj),
+            "track": separation.track(self.motion, TRACK_S).tolist() if traj else [],
             "arrival_windows_s": [list(w) for w in self.windows_s],
             "dead_ants": self.dead_ants,
         }
+
+
+def _profile(table: Timetable | None, traj: Trajectory | None) -> list[dict] | None:
+    """A speed profile as its speed changes: from arc length ``from_km`` (at ``at_km``,
+    passed at ``t_s``) on, ``speed_mps``; ``None`` for a constant speed."""
+    if table is None or table.changes == 0:
+        return None
+    at = traj.at(table.s_km[:-1])
+    return [{"from_km": float(s), "t_s": float(t), "at_km": [float(x), float(y)],
+             "speed_mps": float(v)}
+            for s, t, (x, y), v in zip(table.s_km[:-1], table.t_s[:-1], at, table.speeds_mps,
+                                       strict=True)]
 
 
 def _flyability(envelope: Envelope | None, verdict: Verdict | None) -> dict:
@@ -191,6 +219,8 @@ class TeamPlan:
     notes: list[str] = field(default_factory=list)
     scenario_data: dict | None = None  # the validated scenario, for plots and exports
     planner_status: PlannerStatus = PlannerStatus.APPROXIMATE
+    separation_km: float | None = None
+    violations: tuple[separation.Violation, ...] = ()
 
     def uav(self, uav_id: str) -> UavPlan:
         return next(u for u in self.uavs if u.id == uav_id)
@@ -211,6 +241,8 @@ class TeamPlan:
                 "shared_nodes": self.shared_nodes,
                 "crossings": self.crossings,
                 "min_separation_km": self.min_separation_km,
+                "separation_km": self.separation_km,
+                "violations": [v.to_dict() for v in self.violations],
                 "pairs": [{"uavs": [a, b], "shared_nodes": k} for a, b, k in self.conflict_pairs],
             },
             "common_windows_s": [list(w) for w in self.common_windows_s],
@@ -236,19 +268,47 @@ class Event:
 
 @dataclass(frozen=True, eq=False)
 class Leg:
-    """A stretch of flight: ``trajectory`` from arc length 0 at ``t0_s``, at ``speed_mps``."""
+    """A stretch of flight: ``trajectory`` from arc length 0 at ``t0_s``, at ``speed_mps``,
+    or, with a ``timetable`` (a speed profile), at the speeds it gives along the way."""
 
     t0_s: float
     trajectory: Trajectory
     speed_mps: float
+    timetable: Timetable | None = None
 
     def s_at(self, t_s):
         """The arc length (km) flown at mission time ``t_s``."""
+        if self.timetable is not None:
+            return self.timetable.s_at(t_s)
         return self.speed_mps * (np.asarray(t_s, dtype=float) - self.t0_s) / 1000.0
+
+    def time_at(self, s_km: float) -> float:
+        """When arc length ``s_km`` is flown."""
+        if self.timetable is not None:
+            return float(self.timetable.time_at(s_km))
+        return self.t0_s + s_km * 1000.0 / self.speed_mps
+
+    def speed_at(self, t_s: float) -> float:
+        """The speed flown at mission time ``t_s``."""
+        if self.timetable is None:
+            return self.speed_mps
+        table = self.timetable
+        k = int(np.clip(np.searchsorted(table.t_s, t_s, side="right") - 1, 0,
+                        len(table.t_s) - 2))
+        return float(table.speeds_mps[k])
+
+    @property
+    def motion(self) -> np.ndarray:
+        """The leg flown to its end (:mod:`uavplan.separation`)."""
+        if self.timetable is not None:
+            return self.timetable.motion(self.trajectory)
+        return separation.motion(self.trajectory, self.t0_s, self.speed_mps)
 
     @property
     def end_s(self) -> float:
         """When the leg's trajectory ends."""
+        if self.timetable is not None:
+            return float(self.timetable.t_s[-1])
         return self.t0_s + self.trajectory.length_km * 1000.0 / self.speed_mps
 
 

@@ -109,6 +109,8 @@ def _snap(spans: np.ndarray, s: float, down: bool) -> float | None:
 KNOT_KM = 0.25
 #: The scheduled UAVs' positions are sampled this often (s).
 SAMPLE_S = 0.5
+#: What a tight timetable keeps beyond the separation (km).
+TIGHT_KM = 0.01
 
 
 def _knots(trajectory: Trajectory, step_km: float) -> np.ndarray:
@@ -186,10 +188,13 @@ class Scheduler:
 
     def timetable(self, k: int, trajectory: Trajectory, departure_s: float, arrival_s: float,
                   speed_range_mps: tuple[float, float], hold_km: float = 0.0,
-                  hold_s: float = 0.0) -> Timetable | None:
+                  arc_cap_mps: float | None = None, tight: bool = False) -> Timetable | None:
         """UAV ``k``'s timetable clear of the UAVs timed so far, or ``None``. Its first
-        ``hold_km`` (holding loops) are flown in ``hold_s`` at one speed, as they are: only
-        the path after them is timed."""
+        ``hold_km`` (holding loops) are one stretch, flown at one speed; ``arc_cap_mps``
+        caps the speed on the arcs (turns sized for that speed: a bank limit). ``tight``
+        keeps clear by the separation alone, not what the knots and the samples could hide
+        (for UAVs that start or end as close as the separation allows; the exact check
+        decides)."""
         s_km = _knots(trajectory, KNOT_KM)
         s_km = np.concatenate([[0.0], s_km[s_km > hold_km]]) if hold_km > 0 else s_km
         if hold_km > 0:
@@ -197,13 +202,18 @@ class Scheduler:
         xy = trajectory.at(s_km)
         vmin, vmax = speed_range_mps
         steps = len(s_km) - 1
-        half = SAMPLE_S / 2.0 + KNOT_KM * 1000.0 / (2.0 * vmin)
+        half = SAMPLE_S / 2.0 + (0.0 if tight else KNOT_KM * 1000.0 / (2.0 * vmin))
+        radius = self.sep + TIGHT_KM if tight else self.radius
         # bounds eased a little, so that a UAV at a bound (rounding) still fits
         lo = np.full(steps, vmin * (1.0 - SPEED_RTOL / 10))
         hi = np.full(steps, vmax * (1.0 + SPEED_RTOL / 10))
-        del hold_s  # the loops may be flown at any speed in range
+        if arc_cap_mps is not None:
+            mid = 0.5 * (s_km[:-1] + s_km[1:])
+            spans = _line_spans(trajectory)
+            on_line = ((mid[:, None] >= spans[:, 0]) & (mid[:, None] <= spans[:, 1])).any(axis=1)
+            hi[~on_line] = np.minimum(hi[~on_line], arc_cap_mps * (1.0 + SPEED_RTOL / 10))
         times = ST.schedule(s_km, xy, lo, hi, float(departure_s), float(arrival_s),
-                            *self.grid, self.radius, half, self._skip(k, xy))
+                            *self.grid, radius, half, self._skip(k, xy))
         if not len(times):
             return None
         table = _compress(trajectory, s_km, times)

@@ -92,8 +92,8 @@ from .smoothing import Trajectory
 
 __all__ = ["Leg", "Approach", "Violation", "Separation", "motion", "mission_motion",
            "plan_motion", "positions", "track", "closest_approach", "pair_violations",
-           "check_team", "min_separation_km", "TOL_KM", "TOL_S", "SHARED_TOL_KM",
-           "MOTION_COLUMNS"]
+           "check_team", "min_separation_km", "after", "window", "TOL_KM", "TOL_S",
+           "SHARED_TOL_KM", "MOTION_COLUMNS"]
 
 #: Accuracy of every distance computed here (km).
 TOL_KM = 1e-9
@@ -898,3 +898,27 @@ def min_separation_km(motions: Sequence[np.ndarray | None], separation_km: float
     exact to :data:`TOL_KM` (``None`` with fewer than two UAVs sharing non-exempt time)."""
     _, closest = _team(motions, separation_km, None, shared_tol_km, False)
     return closest.distance_km if closest else None
+
+
+def after(before: np.ndarray | None, motion_rows: np.ndarray | None) -> np.ndarray | None:
+    """A UAV's motion ``motion_rows`` after ``before`` (what it flies until the first
+    row's start, e.g. the rest of an old leg when it replans); either may be ``None``."""
+    if motion_rows is None or before is None:
+        return motion_rows
+    return np.ascontiguousarray(np.concatenate([before, motion_rows]))
+
+
+def window(motion_rows: np.ndarray, t_from: float, t_to: float) -> np.ndarray | None:
+    """The part of a motion flown from ``t_from`` to ``t_to`` (rows cut at both ends);
+    ``None`` when it flies none of that time."""
+    m = np.asarray(motion_rows, dtype=float)
+    keep = (m[:, _T1] > t_from) & (m[:, _T0] < t_to)
+    rows = m[keep].copy()
+    if not len(rows):
+        return None
+    first, last = rows[0], rows[-1]
+    if first[_T0] < t_from:
+        first[_S0] += first[_V] * (t_from - first[_T0]) / 1000.0
+        first[_T0] = t_from
+    last[_T1] = min(last[_T1], t_to)
+    return np.ascontiguousarray(rows)

@@ -21,6 +21,9 @@ class PlanStatus(StrEnum):
     together, but no set of candidates lets every UAV fly its turns (radius at least
     ``r(v)`` at its speed, no arc into a threat its corner avoids; only UAVs with a bank
     limit are judged); the UAVs whose trajectories cannot be flown have this status too.
+    ``CONFLICT`` (a team's, with space-time deconfliction): some pair of UAVs comes closer
+    than ``planner.separation_km`` at the same instant (``conflicts.violations`` says where
+    and when); the plan is the closest to separated that was found in time.
     """
 
     OK = "ok"
@@ -29,6 +32,7 @@ class PlanStatus(StrEnum):
     NO_SIMULTANEOUS_ARRIVAL = "no_simultaneous_arrival"
     INFEASIBLE = "infeasible"
     UNFLYABLE = "unflyable"
+    CONFLICT = "conflict"
 
 
 class PlannerStatus(StrEnum):
