@@ -900,11 +900,15 @@ def schedule_feasible(s_km, xy, vmin, vmax, t_dep, t_arr, samples, radius, half,
 
 
 def timed_path_cost(neighbor, cost, step_km, nx, spacing, start, head, target, turn, t0_s,
-                    s_per_km, samples, radius, half):
-    """The least cost of a path whose nodes are not blocked when passed (no exemptions):
-    Dijkstra over (node, heading) states, plain Python; ``inf`` when there is none."""
+                    s_per_km, samples, radius, half, edge_checks=4, loop_check=64):
+    """The least cost of a path whose moves (checked at ``edge_checks`` points each, the
+    last the node) are not blocked when flown, never stepping back onto one of the last
+    ``loop_check`` nodes of the path (no exemptions): Dijkstra over (node, heading) states,
+    plain Python, each state keeping the path of its least cost; ``inf`` when there is
+    none."""
     best = {(start, head): 0.0}
     length = {(start, head): 0.0}
+    trail = {(start, head): [start]}
     heap = [(0.0, start, head)]
     while heap:
         g, node, hd = heapq.heappop(heap)
@@ -912,20 +916,30 @@ def timed_path_cost(neighbor, cost, step_km, nx, spacing, start, head, target, t
             continue
         if node == target:
             return g
+        ox, oy = (node % nx) * spacing, (node // nx) * spacing
         for d in range(8):
             u = int(neighbor[node, d])
             if u < 0 or not turn_ok(hd, d, turn) or not cost[node, d] < math.inf:
                 continue
-            su = length[(node, hd)] + step_km[d]
-            t = t0_s + su * s_per_km
-            px, py = (u % nx) * spacing, (u // nx) * spacing
-            if any(abs(ts - t) < half and math.hypot(x - px, y - py) < radius
-                   for ts, x, y, _ in samples):
+            if u in trail[(node, hd)][-loop_check:]:
+                continue
+            ux, uy = (u % nx) * spacing, (u // nx) * spacing
+            blocked = False
+            for q in range(1, edge_checks + 1):
+                f = q / edge_checks
+                px, py = ox + f * (ux - ox), oy + f * (uy - oy)
+                t = t0_s + (length[(node, hd)] + f * step_km[d]) * s_per_km
+                if any(abs(ts - t) < half and math.hypot(x - px, y - py) < radius
+                       for ts, x, y, _ in samples):
+                    blocked = True
+                    break
+            if blocked:
                 continue
             gu = g + cost[node, d]
             if gu < best.get((u, d), math.inf):
                 best[(u, d)] = gu
-                length[(u, d)] = su
+                length[(u, d)] = length[(node, hd)] + step_km[d]
+                trail[(u, d)] = trail[(node, hd)] + [u]
                 heapq.heappush(heap, (gu, u, d))
     return math.inf
 

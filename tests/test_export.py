@@ -66,7 +66,7 @@ def test_final_wpl_missions_load_in_pymavlink_and_map_back_to_the_last_plan(
         assert speed[0].param1 == 1 and speed[0].param2 == pytest.approx(u["speed_mps"], 1e-9)
         nav = [w for w in items[1:] if w.command == export.MAV_CMD_NAV_WAYPOINT]
         got = _enu_km([w.x for w in nav], [w.y for w in nav], origin.alt_m, origin)
-        want = merge_collinear(u["waypoints_km"])
+        want = merge_collinear(u["corners_km"])
         assert got.shape == want.shape
         assert np.abs(got - want).max() * 1000 < 1.0  # metres
         # heights above home, at the default flight height
@@ -119,7 +119,7 @@ def test_qgc_plan_has_the_speed_item_and_the_same_waypoints(result_data, tmp_pat
                    for it in wps)  # relative to home
         got = _enu_km([it["params"][4] for it in wps], [it["params"][5] for it in wps],
                       origin.alt_m, origin)
-        assert np.abs(got - merge_collinear(u["waypoints_km"])).max() * 1000 < 1.0
+        assert np.abs(got - merge_collinear(u["corners_km"])).max() * 1000 < 1.0
         home = m["plannedHomePosition"]  # AMSL, unknown without a DEM
         assert home == [wps[0]["params"][4], wps[0]["params"][5], 0.0]
 

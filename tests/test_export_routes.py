@@ -51,8 +51,6 @@ def paper_mission():
     return _paper_mission(shortcut=False)
 
 
-@pytest.mark.xfail(strict=True, reason="the exports route a plan through its mesh "
-                   "waypoints_km; with shortcuts the UAV flies its corners_km")
 def test_the_wpl_export_of_a_shortcut_plan_flies_its_corners(tmp_path):
     data = json.loads(json.dumps(plan_team(builtin_scenario("paper_three_uav")).to_dict()))
     origin = scenario_of(data).origin
@@ -221,7 +219,7 @@ def test_final_and_pre_are_the_last_plan_and_the_pre_plan(paper_mission, tmp_pat
             assert _km(items[0].x, items[0].y, origin)[0] == pytest.approx(launch, abs=1e-6)
             wps = [w for w in _positional(items) if w.command == export.MAV_CMD_NAV_WAYPOINT]
             got = _km([w.x for w in wps], [w.y for w in wps], origin)
-            assert np.abs(got - export.merge_collinear(u["waypoints_km"])).max() < 1e-6
+            assert np.abs(got - export.merge_collinear(u["corners_km"])).max() < 1e-6
             speeds = [w.param2 for w in items if w.command == export.MAV_CMD_DO_CHANGE_SPEED]
             assert speeds == pytest.approx([u["speed_mps"]])
         rows = _csv(export.csv_text(data, plan))

@@ -156,9 +156,11 @@ def test_the_decider_prefers_a_dearer_flyable_set_to_a_cheaper_unflyable_one():
 def test_without_a_bank_limit_or_shortcuts_plans_are_today_s(paper):
     """The trajectory is the smoother's of the waypoints, the windows and speeds Eq. 4's
     on its length, and the decider on flights decides as on lengths alone."""
-    for sc in (with_planner(paper, shortcut=False, **FAST),
+    # the nodes rule: space-time separation may later the ETA and change speeds on the way
+    for sc in (with_planner(paper, shortcut=False, deconfliction="nodes", **FAST),
                with_planner(scenario_from(
-                   [((1, 1), (3, 10)), ((10, 1), (11, 2))]), shortcut=False, **FAST)):
+                   [((1, 1), (3, 10)), ((10, 1), (11, 2))]), shortcut=False,
+                   deconfliction="nodes", **FAST)):
         mesh = Mesh.from_scenario(sc)
         plan = plan_team(sc, mesh)
         for u, spec in zip(plan.uavs, sc.uavs, strict=True):

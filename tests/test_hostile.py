@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from conftest import with_planner
 
 from uavplan.mesh import Mesh
 from uavplan.mission import simulate
@@ -88,9 +89,14 @@ def test_case_specific_outcomes(case):
         assert plan.status == "ok"
         assert any("cannot keep out of every threat" in n for n in plan.notes)
     if name == "ten UAVs to one target":
-        # eight neighbours of a node: the nodes around the target are shared, and named
-        assert plan.status == "ok" and plan.shared_nodes > 0
-        assert plan.conflict_pairs
+        # ten UAVs cannot all come in at least 60 degrees apart, to arrive together, outside
+        # the disc about the target where a shared target is exempt: the plan says which
+        # pairs come too close, and when
+        assert plan.status == "conflict" and plan.violations
+        assert any("come within" in n for n in plan.notes)
+        nodes = plan_team(with_planner(sc, deconfliction="nodes"))
+        # the nodes rule: the eight neighbours of the target are shared, and named
+        assert nodes.status == "ok" and nodes.shared_nodes > 0 and nodes.conflict_pairs
     if name == "two UAVs with the same start":
         assert plan.shared_nodes == 0
     if name in ("a pop-up exactly on a UAV", "a pop-up over a target"):

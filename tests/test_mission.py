@@ -107,13 +107,16 @@ def test_all_uavs_arrive_within_one_step_of_the_planned_eta(paper, common_target
 
 
 def test_closest_approach_is_reported_and_matches_the_tracks(paper):
+    """The mission's closest approach is exact: no farther than the tracks' least distance
+    at equal times, and nearer by at most what two UAVs can close in half a step."""
     tracks = [{round(p[0], 6): p[1:3] for p in u.track} for u in paper.uavs]
     best = math.inf
     for i in range(len(tracks)):
         for j in range(i + 1, len(tracks)):
             for t in tracks[i].keys() & tracks[j].keys():
                 best = min(best, math.dist(tracks[i][t], tracks[j][t]))
-    assert paper.min_separation_km == pytest.approx(best)
+    closing_km = 2 * 0.3 * paper.scenario.simulation.dt_s / 2  # two UAVs at 300 m/s
+    assert best - closing_km <= paper.min_separation_km <= best + 1e-9
 
 
 def test_tracks_are_sampled_every_step_and_speeds_stay_in_range(paper):

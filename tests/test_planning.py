@@ -215,7 +215,7 @@ def test_point_pheromone_coupling_reduces_shared_nodes(heuristic):
 @pytest.mark.parametrize(("seed", "algorithm"), [(0, "aco"), (1, "aco"), (0, "exact")])
 def test_conflicts_reported_on_a_crowded_scenario(seed, algorithm):
     """Shared nodes and crossings of the chosen paths are counted, and named by pair."""
-    sc = small(crossing_scenario(seed), algorithm=algorithm)
+    sc = small(crossing_scenario(seed), algorithm=algorithm, deconfliction="nodes")
     mesh = Mesh.from_scenario(sc)
     plan = plan_team(sc, mesh)
     paths = [u.chosen.nodes for u in plan.uavs]
@@ -237,7 +237,7 @@ def test_other_priority_orders_clear_shared_nodes(monkeypatch):
     with one of them put first or last shares none and costs less, and the repair now
     offers it."""
     sc = with_planner(random_scenario(28, uavs=(2, 6), threats=(4, 10)), conflict_cost=1000,
-                      shortcut=False)
+                      shortcut=False, deconfliction="nodes")
     with_orders = plan_team(sc, seed=28)
     monkeypatch.setattr(repair, "EXTRA_ORDERS_UAVS", 0)
     without = plan_team(sc, seed=28)

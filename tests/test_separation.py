@@ -9,7 +9,6 @@ import numpy as np
 import pytest
 
 from uavplan import separation as S
-from uavplan.planning import min_separation_km as sampled_min_separation_km
 from uavplan.planning import plan_team
 from uavplan.smoothing import smooth_path
 
@@ -283,7 +282,10 @@ def test_team_of_planned_uavs(paper, paper_mesh):
     motions = [S.plan_motion(u) for u in plan.uavs]
     team = S.check_team(motions, 1.0, ids=[u.id for u in plan.uavs])
     # no shared starts or targets here: the exact least distance bounds the sampled one
-    approx = sampled_min_separation_km(list(plan.uavs), step_s=0.5)
+    t = np.arange(0.0, max(u.arrival_s for u in plan.uavs), 0.5)
+    pos = np.stack([S.positions(m, t) for m in motions])
+    approx = min(float(np.nanmin(np.hypot(*(pos[i] - pos[j]).T)))
+                 for i in range(len(pos)) for j in range(i + 1, len(pos)))
     assert approx - 2 * 0.3 * 0.25 <= team.min_separation_km <= approx + 1e-9
     assert set(team.closest.uavs) <= {u.id for u in plan.uavs}
 

@@ -91,9 +91,9 @@ def test_timed_search_matches_the_twin():
     mesh = Mesh(12, 10, 1.0, [ThreatDisc(6.0, 4.0, 2.0, 1.5)], keep_out_per_km=1000.0)
     rng = np.random.default_rng(3)
     searched = 0
-    for _ in range(12):
+    for _ in range(16):
         start, target = (int(x) for x in rng.choice(mesh.n_nodes, 2, replace=False))
-        samples = _random_samples(rng, 300, owners=2)
+        samples = _random_samples(rng, 120, owners=2)
         samples = [(t / 3.0, x / 2 + 6, y / 2 + 5, o) for t, x, y, o in samples]
         grid = _grid(samples, 1.5)
         h = S.node_cost_to_go(mesh.neighbor, mesh.cost, target,
@@ -101,7 +101,7 @@ def test_timed_search_matches_the_twin():
         skip = np.zeros(2, dtype=np.bool_)
         path = ST.timed_astar(mesh.neighbor, mesh.cost, mesh.step_km, mesh.nx,
                               mesh.spacing_km, h, start, -1, target, 1, 0.0, 4.0, *grid,
-                              1.5, 0.4, skip, skip, 0.0, 10**7)
+                              1.5, 0.4, skip, skip, 0.0, 10**7, 1.5, 0.0)
         want = naive.timed_path_cost(mesh.neighbor, mesh.cost, mesh.step_km, mesh.nx,
                                      mesh.spacing_km, start, -1, target, 1, 0.0, 4.0,
                                      samples, 1.5, 0.4)

@@ -180,40 +180,83 @@ def _cut_polyline(corners: np.ndarray, p: np.ndarray, s_km: float) -> np.ndarray
     return np.vstack([corners[: j + 1], q])
 
 
-def _plan_legs(k: int, u: dict, until: tuple[float, np.ndarray] | None = None) -> list[Leg]:
-    """The legs of plan ``k``'s entry ``u``, to its target or ``until = (t_s, xy_km)``,
-    when and where the UAV left it.
-
-    A plan flies one speed; a plan whose entry gives speeds along its path would give one
-    leg per stretch here.
-    """
-    speed = u.get("speed_mps") or None
-    corners = merge_collinear(u["waypoints_km"]) if u["waypoints_km"] else np.zeros((0, 2))
+def _rows(u: dict, speed: float | None) -> np.ndarray:
+    """Rows ``t_s, x_km, y_km`` of a plan entry's smoothed trajectory in time:
+    ``smoothed_km`` is sampled evenly in arc length (holding loops first), flown at its
+    speed, or at the speeds of its ``speed_profile`` (NaN times without a speed)."""
     pts = np.asarray(u["smoothed_km"] or u["waypoints_km"] or [], dtype=float).reshape(-1, 2)
-    # smoothed_km is sampled evenly in arc length (holding loops first); chords would miss
-    # a little on the arcs
+    # chords would miss a little on the arcs
     length_km = u.get("flown_length_km") or float(np.hypot(*np.diff(pts, axis=0).T).sum())
     t0 = float(u.get("departure_s") or 0.0)
-    hold = _hold(u, corners)
     s_per_km = 1000.0 / speed if speed else math.nan
-    t = t0 + np.linspace(0.0, length_km, len(pts)) * s_per_km
     t1 = t0 + length_km * s_per_km
     if speed and not math.isfinite(t1):
         raise ScenarioError(f"uav {u['id']!r}: speed_mps {speed:g} over {length_km:.6g} km "
                             "is a flight longer than any clock")
-    if until is not None and speed:
-        t1, p = float(until[0]), np.asarray(until[1], dtype=float)
-        hold_s = _hold_km(hold) * s_per_km
-        if hold and t1 < t0 + hold_s - 1e-9:  # stopped during the holding loops
-            loops = int((t1 - t0) / (hold_s / hold.loops))
-            hold = replace(hold, loops=loops) if loops else None
-            corners = corners[:1]
+    s = np.linspace(0.0, length_km, len(pts))
+    profile = u.get("speed_profile")
+    if profile and speed:
+        knots_s = [float(k["from_km"]) for k in profile] + [length_km]
+        knots_t = [float(k["t_s"]) for k in profile] + [float(u.get("arrival_s") or t1)]
+        return np.column_stack([np.interp(s, knots_s, knots_t), pts])
+    return np.column_stack([t0 + s * s_per_km, pts])
+
+
+def _stretches(u: dict, speed: float | None, corners: np.ndarray, rows: np.ndarray) -> list:
+    """``(t_from, t_to, speed, corners)`` of each stretch flown at one speed: the whole plan,
+    or, with a ``speed_profile``, one per speed, the corners split at the points where the
+    speed changes (they lie on straight stretches of the corners' polyline)."""
+    profile = u.get("speed_profile")
+    t_end = float(rows[-1, 0])
+    if not profile or not speed:
+        return [(float(rows[0, 0]), t_end, speed, corners)]
+    out, rest, done_km = [], corners, 0.0
+    for j, knot in enumerate(profile):
+        t_to = float(profile[j + 1]["t_s"]) if j + 1 < len(profile) else t_end
+        if j + 1 < len(profile):
+            p = np.asarray(profile[j + 1]["at_km"], dtype=float)
+            here = _cut_polyline(rest, p, float(profile[j + 1]["from_km"]) - done_km)
+            out.append((float(knot["t_s"]), t_to, float(knot["speed_mps"]), here))
+            rest = np.vstack([here[-1:], rest[len(here) - 1:][1:]]) if len(here) else rest
+            if np.hypot(*(rest[0] - p)) > _SAME_KM:
+                rest = np.vstack([p, rest[1:]])
+            done_km = float(profile[j + 1]["from_km"])
         else:
-            corners = _cut_polyline(corners, p, (t1 - t0) / s_per_km - _hold_km(hold))
-        keep = t < t1 - 1e-9
-        t, pts = np.append(t[keep], t1), np.vstack([pts[keep], p])
-    return [Leg(k, speed, t0, t1, corners, hold, np.column_stack([t, pts]),
-                u.get("status", "ok"))]
+            out.append((float(knot["t_s"]), t_to, float(knot["speed_mps"]), rest))
+    return out
+
+
+def _plan_legs(k: int, u: dict, until: tuple[float, np.ndarray] | None = None) -> list[Leg]:
+    """The legs of plan ``k``'s entry ``u``, one per speed it flies (its ``speed_profile``),
+    to its target or ``until = (t_s, xy_km)``, when and where the UAV left it."""
+    speed = u.get("speed_mps") or None
+    path = u.get("corners_km") or u["waypoints_km"]
+    corners = merge_collinear(path) if path else np.zeros((0, 2))
+    rows = _rows(u, speed)
+    hold = _hold(u, corners)
+    legs = []
+    for j, (t0, t1, v, pts) in enumerate(_stretches(u, speed, corners, rows)):
+        if until is not None and speed and t0 >= float(until[0]) - 1e-9 and legs:
+            break  # left the plan before this stretch
+        leg_hold = hold if j == 0 else None
+        track = rows if not speed else rows[(rows[:, 0] >= t0 - 1e-9)
+                                            & (rows[:, 0] <= t1 + 1e-9)]
+        if until is not None and speed and float(until[0]) < t1 - 1e-9:
+            t1, p = float(until[0]), np.asarray(until[1], dtype=float)
+            s_per_km = 1000.0 / v
+            hold_s = _hold_km(leg_hold) * s_per_km
+            if leg_hold and t1 < t0 + hold_s - 1e-9:  # stopped during the holding loops
+                loops = int((t1 - t0) / (hold_s / leg_hold.loops))
+                leg_hold = replace(leg_hold, loops=loops) if loops else None
+                pts = pts[:1]
+            else:
+                pts = _cut_polyline(pts, p, (t1 - t0) / s_per_km - _hold_km(leg_hold))
+            keep = track[:, 0] < t1 - 1e-9
+            track = np.vstack([track[keep], [t1, *p]])
+            legs.append(Leg(k, v, t0, t1, pts, leg_hold, track, u.get("status", "ok")))
+            break
+        legs.append(Leg(k, v, t0, t1, pts, leg_hold, track, u.get("status", "ok")))
+    return legs
 
 
 def _entries(data: dict, uav_id: str) -> list[tuple[int, dict, dict]]:

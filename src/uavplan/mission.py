@@ -28,7 +28,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import exact, separation
+from . import exact, repair, separation
 from .flight import FlownPath, TurnLimit, envelope, flown_legs, verdict
 from .mesh import Mesh
 from .planners import Planner, make_planner
@@ -515,7 +515,9 @@ def simulate(
         edge costs), to save building it; the mission adds what it learns to a copy, so
         ``mesh`` is left as it is. Built from the scenario when omitted.
     """
-    exact.warm_up()  # before the clock: no replan's compute time counts a compilation
+    # before the clock: no replan's compute time counts a compilation
+    exact.warm_up()
+    repair.warm_up()
     t_start = time.perf_counter()
     seed = scenario.planner.seed if seed is None else seed
     algorithm = algorithm or scenario.planner.algorithm

@@ -78,6 +78,13 @@ class _Hold(_Read):
     clockwise: StrictBool = False
 
 
+class _Knot(_Read):
+    from_km: NonNeg
+    t_s: Finite
+    at_km: XY
+    speed_mps: Positive
+
+
 class _PlanUav(_Read):
     id: str
     status: str = "ok"
@@ -98,11 +105,20 @@ class _PlanUav(_Read):
     max_bank_deg_flown: NonNeg | None = None
     max_load_factor: Annotated[float, Field(ge=1, allow_inf_nan=False)] | None = None
     flyable: StrictBool | None = None
+    speed_profile: list[_Knot] | None = None
+    track: list[tuple[Finite, Finite, Finite]] = []
 
     @model_validator(mode="after")
     def _flyable(self) -> _PlanUav:
         if self.speed_mps is not None and not (self.waypoints_km and self.smoothed_km):
             raise ValueError("a UAV with a speed needs waypoints_km and smoothed_km")
+        knots = self.speed_profile or []
+        if any(b.from_km <= a.from_km or b.t_s <= a.t_s for a, b in zip(knots[:-1], knots[1:],
+                                                                         strict=True)):
+            raise ValueError("speed_profile must go forward in distance and time")
+        if knots and (knots[0].from_km != 0.0 or self.flown_length_km is not None
+                      and knots[-1].from_km >= self.flown_length_km):
+            raise ValueError("speed_profile must start at 0 and end before flown_length_km")
         return self
 
 

@@ -58,12 +58,14 @@ class Departure:
 HOLD_SAMPLES = 72
 
 
-def _held_trajectory(mesh: Mesh, flight: FlownPath, timing: Timing, avoid_km=None) -> tuple:
+def _held_trajectory(mesh: Mesh, flight: FlownPath, timing: Timing, avoid_km=None,
+                     within_km: float = 0.0) -> tuple:
     """The trajectory of a UAV that flies ``flight`` with the holding loops of ``timing``
     first, and which way round: counter-clockwise unless the clockwise circle crosses less
     threat (Eq. 2, the mesh's threats), or, with ``avoid_km`` (points: the other UAVs'
     starts) and as much threat either way, unless the clockwise circle keeps farther from
-    those points. Returns ``(trajectory, clockwise, threat of one loop)``."""
+    the nearest of those points within ``within_km`` of a circle. Returns ``(trajectory,
+    clockwise, threat of one loop)``."""
     best = None
     for clockwise in (False, True):
         traj = flight.trajectory(timing, clockwise)
@@ -71,7 +73,8 @@ def _held_trajectory(mesh: Mesh, flight: FlownPath, timing: Timing, avoid_km=Non
         threat = float(segment_threat_cost(pts[:-1], pts[1:], mesh.threats).sum())
         gap = 0.0
         if avoid_km is not None and len(avoid_km):
-            gap = -float(np.hypot(*(pts[:, None, :] - avoid_km[None]).transpose(2, 0, 1)).min())
+            near = float(np.hypot(*(pts[:, None, :] - avoid_km[None]).transpose(2, 0, 1)).min())
+            gap = -min(near, within_km)
         if best is None or (threat, gap) < (best[2], best[3]):
             best = (traj, clockwise, threat, gap)
     return best[:3]
@@ -90,11 +93,12 @@ def _planner_of(scenario: Scenario, algorithm: str | None, planner, colonies) ->
 class _Flights:
     """The trajectory each UAV flies under a decision: its chosen candidate's flight at its
     timing, holding loops first (on the side that crosses less threat, then, where that
-    does not decide, the side that keeps farther from ``avoid_km[i]``). Memoised: the
+    does not decide, the side that keeps farther from ``avoid_km[i]``, the other UAVs'
+    starts, where one is within ``within_km`` of a circle). Memoised: the
     space-time repair asks again for the same choices."""
 
-    def __init__(self, mesh: Mesh, cands, avoid_km=None) -> None:
-        self.mesh, self.cands, self.avoid_km = mesh, cands, avoid_km
+    def __init__(self, mesh: Mesh, cands, avoid_km=None, within_km: float = 0.0) -> None:
+        self.mesh, self.cands, self.avoid_km, self.within_km = mesh, cands, avoid_km, within_km
         self._memo: dict = {}
 
     def __call__(self, i: int, a: int, timing: Timing) -> tuple:
@@ -105,7 +109,8 @@ class _Flights:
             flight = self.cands[i][a].flight
             if timing.hold_loops:
                 avoid = None if self.avoid_km is None else self.avoid_km[i]
-                traj, clockwise, threat = _held_trajectory(self.mesh, flight, timing, avoid)
+                traj, clockwise, threat = _held_trajectory(self.mesh, flight, timing, avoid,
+                                                           self.within_km)
                 hold = (timing.hold_loops, timing.hold_radius_km, clockwise)
             else:
                 traj, hold, threat = flight.trajectory(timing), None, 0.0
@@ -317,7 +322,7 @@ def plan_team(
                           for d in departures], dtype=float).reshape(-1, 2)
     avoid = ([np.delete(starts_km, i, axis=0) for i in range(len(uavs))] if space_time
              else None)
-    flights = _Flights(mesh, cands, avoid)
+    flights = _Flights(mesh, cands, avoid, 2.0 * p.separation_km)
     tables = None
     before = [d.before for d in departures]
     if nodes and p.repair and planner.repairs:

@@ -420,3 +420,19 @@ def separate_in_space_time(query: Query, cands: CandidateSets, decide: SpaceTime
             if not pairs or stop():
                 return best[1]
     return best[1]
+
+
+def warm_up() -> None:
+    """Compile (or load from numba's cache) the space-time repair's kernels with the
+    argument types it gives them, as :func:`uavplan.exact.warm_up` does the searches'."""
+    from .mesh import Mesh
+
+    mesh = Mesh(2.0, 2.0, 1.0)
+    track = np.array([[0.0, 0.0, 2.0], [1.0, 1.0, 2.0]])
+    grid = ST.new_grid(0.0, 0.0, 1.0, 3, 3, 8)
+    ST.add_samples(*grid, track, 1.0)
+    ST.add_area(*grid, np.ascontiguousarray(track[:, 1:]), 0.0, 1.0, 1.0)
+    h = S.node_cost_to_go(mesh.neighbor, mesh.cost, 8, np.zeros(mesh.n_nodes, dtype=np.bool_))
+    skip = np.zeros(2, dtype=np.bool_)
+    ST.timed_astar(mesh.neighbor, mesh.cost, mesh.step_km, mesh.nx, mesh.spacing_km, h, 0, -1,
+                   8, 1, 0.0, 4.0, *grid, 1.0, 0.25, skip, skip, 1.0, 100, 1.0, 1.0)

@@ -190,9 +190,7 @@ def motion(trajectory: Trajectory, departure_s: float, speed_mps,
 
 def plan_motion(plan) -> np.ndarray | None:
     """The motion of a :class:`uavplan.results.UavPlan` (``None`` if it does not fly)."""
-    if plan.trajectory is None or not plan.speed_mps:
-        return None
-    return motion(plan.trajectory, plan.departure_s, plan.speed_mps)
+    return plan.motion
 
 
 def mission_motion(legs: Sequence[Leg]) -> np.ndarray:
