@@ -1,7 +1,8 @@
 """How plan time grows with the number of UAVs and the number of mesh nodes.
 
 A script, not a test. Times ``plan_team`` (mesh built inside, best of ``--repeats``,
-median over ``--maps`` seeded maps) for the default planner, prioritized and exact on
+median over ``--maps`` seeded maps) for the default planner (space-time), the node
+rule, prioritized and exact on
 ``uavplan.bench.large_scenario`` maps: the first k UAVs of a 40-UAV scenario on a 151 x
 151 mesh, then 10 UAVs on meshes of 101 to 301 nodes a side (threats as dense as the
 random suite's). Fits ``time ~ c * x**p`` by least squares on log-log axes and prints
@@ -19,12 +20,12 @@ import json
 
 import numpy as np
 
-from uavplan.bench import PLANNERS, large_scenario, with_planner
+from uavplan.bench import DEFAULT, NODES, PLANNERS, large_scenario, with_planner
 from uavplan.generate import random_scenario
 from uavplan.planning import plan_team
 from uavplan.scenario import parse_scenario
 
-ROWS = ("aco/cost-to-go", "prioritized", "exact")
+ROWS = (DEFAULT, NODES, "prioritized", "exact")
 UAV_COUNTS = (5, 10, 20, 40)
 UAV_SIDE = 151
 SIDES = (101, 151, 201, 251, 301)

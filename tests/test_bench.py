@@ -53,11 +53,12 @@ def test_bench_paper_suite_writes_sane_rows(tmp_path, no_peer):
     assert by["prioritized"]["shared_nodes"] == 0
     assert by[bench.DEFAULT]["eta_found"] == 2
     # the table, the skip reason and every target, met or not
-    for text in ("aco/cost-to-go", "prioritized", no_peer, "paper: default median cost ratio"):
+    for text in (bench.DEFAULT, bench.NODES, "prioritized", no_peer,
+                 "paper: default median cost ratio", "closest approach"):
         assert text in result.output
     targets = [line for line in result.output.splitlines()
                if line.startswith(("met: ", "NOT met: "))]
-    assert len(targets) == 4
+    assert len(targets) == 6
 
 
 def test_threads_suite_times_each_scenario_on_both_counts_idle_and_loaded(monkeypatch):

@@ -212,7 +212,8 @@ def test_results_carry_what_the_trajectory_asks_of_the_aircraft(paper):
     for u in plan.to_dict()["uavs"]:
         assert {"flown_cost", "max_bank_deg_flown", "max_load_factor", "min_turn_radius_km",
                 "flyable", "unflyable", "corners_km"} <= set(u)
-        assert set(u["flown_cost"]) == {"total", "threat", "fuel"}
+        assert set(u["flown_cost"]) == {"total", "threat", "fuel", "inside_threat_km"}
+        assert 0.0 <= u["flown_cost"]["inside_threat_km"] <= u["flown_cost"]["fuel"]
         if u["min_turn_radius_km"] is not None:  # the paper's 0.5 km at 200-300 m/s
             assert u["max_bank_deg_flown"] > 80 and u["max_load_factor"] > 6
         assert u["corners_km"][0] == u["waypoints_km"][0]

@@ -9,23 +9,28 @@ All but the last are ``planner.algorithm`` values of a scenario (or
 ``plan_team(scenario, algorithm=...)``), the rest of the planner block as the scenario has
 it (the paper's §4 parameters: 20 ants, 20 iterations).
 
-``aco/cost-to-go``
-    The default planner: Max-Min ACO (SPEC §3) steered by the cost-to-go heuristic, then
-    conflict repair (``algorithm: aco``).
+``aco/space-time``
+    The default planner: Max-Min ACO steered by the cost-to-go heuristic, then the
+    space-time deconfliction, which keeps every pair ``separation_km`` apart at every
+    instant (``algorithm: aco``, ``deconfliction: space-time``).
+``aco/nodes``
+    The same colonies with the node rule: no two paths share a mesh node, whenever they
+    pass it (``deconfliction: nodes``), and the node conflict repair.
 ``aco/paper (no repair)``
     The paper's method as written: Max-Min ACO with Eq. 9's heuristic and no repair
-    (``heuristic: paper, repair: false``).
+    (``heuristic: paper, repair: false``), on the node rule.
 ``ant-system/paper (no repair)``
     The classic Ant System (``algorithm: ant-system``): every living ant deposits and the
     pheromone has no bounds; heuristic, Eq. 10 coupling and everything else as the row
     above, so the two differ only in the Max-Min rules.
 ``prioritized``
     UAVs planned optimally one after another, longest trip first
-    (:func:`uavplan.exact.priority_order`), each avoiding the nodes of those before.
+    (:func:`uavplan.exact.priority_order`), each avoiding the nodes of those before; no
+    repair after it.
 ``exact``
     Each UAV's optimal path on its own, conflicts ignored, flown as every planner's paths
     are (shortcuts, turns at the radius of the speed): the reference team cost that every
-    ``cost_ratio`` divides by.
+    ``cost_ratio`` divides by, and the threat km that no separated plan needs to beat.
 ``aco-routing (no turn rule)``
     An external peer, the PyPI package ``aco-routing`` (the ``bench`` extra), run once
     per UAV on the same mesh graph: the nodes, the 8-connected edges and their planning
@@ -40,11 +45,12 @@ Suites
 ------
 ``paper``: the paper's scenario, seeds 1..10. ``random``: 30 random scenarios on the
 paper's region (2-6 UAVs, 4-10 threats). ``crowded``: 10 scenarios of 8-12 UAVs whose
-straight lines cross. ``large``: 20 UAVs on a 201 x 201 mesh and 50 on 301 x 301 (and
-100 on 501 x 501 when ``large`` is asked for by name), with the threat density of the
-random suite; only the default planner, prioritized and exact (the Eq. 9 heuristic has no
-sense of the target and its ants die out on such meshes); each run in a fresh process,
-whose peak RSS (interpreter and numba included) is reported. ``threads``: the default
+straight lines cross. ``large``: 10 UAVs on a 141 x 141 mesh, 20 on 201 x 201 and 50 on
+301 x 301 (and 100 on 501 x 501 when ``large`` is asked for by name), with the threat
+density of the random suite: how cost and time grow with the team; only the two
+cost-to-go ACO rows, prioritized and exact (the Eq. 9 heuristic has no sense of the
+target and its ants die out on such meshes); each run in a fresh process, whose peak RSS
+(interpreter and numba included) is reported. ``threads``: the default
 planner on the paper's scenario (seeds 1..5), 5 crowded scenarios and one map of 20 UAVs
 on a 201 x 201 mesh, with 1 and 2 numba threads, timing the colonies alone
 (:meth:`uavplan.aco.AntColonies.solve`) and the whole plan, twice: idle (the machine as
@@ -58,7 +64,11 @@ Rows
 ``plan_s_*`` is ``TeamPlan.plan_s`` (mesh built inside it), ``cost_ratio_*`` the team's
 cost over the exact planner's of the same run (``inf`` when a UAV has no path),
 ``shared_nodes`` and ``crossings`` totals over the runs, ``eta_found`` the runs with an
-ETA and a path for every UAV, and ``eta_s`` their median ETA.
+ETA and a path for every UAV, and ``eta_s`` their median ETA. Separation, on the flown
+trajectories at their timing (:mod:`uavplan.separation`, exemptions included):
+``min_separation_km`` the closest approach of any pair in any run, ``pairs_below`` the
+pairs closer than ``separation_km`` summed over the runs, ``runs_with_pairs`` the runs
+with one; ``threat_km`` the length flown inside threats, summed over the runs.
 
 The team cost is Eq. 3 on the flown trajectories (``sum(u.flown_cost.total)``: shortcuts,
 arcs and holding loops, what the UAVs really fly), for the exact planner as for the
@@ -119,20 +129,24 @@ DEFAULT_SUITES = SUITES
 #: Runs per suite unless ``seeds`` says otherwise.
 DEFAULT_RUNS = {"paper": 10, "random": 30, "crowded": 10, "large": 1, "threads": 5}
 #: (UAVs, mesh nodes per side); the last only when the large suite is asked for by name.
-LARGE_CASES = ((20, 201), (50, 301), (100, 501))
+LARGE_CASES = ((10, 141), (20, 201), (50, 301), (100, 501))
 
-DEFAULT = "aco/cost-to-go"
+DEFAULT = "aco/space-time"
+NODES = "aco/nodes"
 MMAS_PAPER = "aco/paper (no repair)"
 AS_PAPER = "ant-system/paper (no repair)"
 #: Row name and planner-block changes of uavplan's planners.
 PLANNERS = {
     DEFAULT: {"algorithm": "aco"},
-    MMAS_PAPER: {"algorithm": "aco", "heuristic": "paper", "repair": False},
-    AS_PAPER: {"algorithm": "ant-system", "heuristic": "paper", "repair": False},
+    NODES: {"algorithm": "aco", "deconfliction": "nodes"},
+    MMAS_PAPER: {"algorithm": "aco", "heuristic": "paper", "repair": False,
+                 "deconfliction": "nodes"},
+    AS_PAPER: {"algorithm": "ant-system", "heuristic": "paper", "repair": False,
+               "deconfliction": "nodes"},
     "prioritized": {"algorithm": "prioritized"},
     "exact": {"algorithm": "exact"},
 }
-LARGE_PLANNERS = (DEFAULT, "prioritized", "exact")
+LARGE_PLANNERS = (DEFAULT, NODES, "prioritized", "exact")
 THREADS_PAPER = "threads paper"
 THREADS_CROWDED = "threads crowded"
 #: (UAVs, mesh nodes per side) of the threads suite's one larger map.
@@ -142,7 +156,8 @@ THREADS_SUITES = (THREADS_PAPER, THREADS_CROWDED, THREADS_LARGE)
 PEER = "aco-routing (no turn rule)"
 
 #: Targets of the issue.
-PAPER_RATIO_MAX = 1.02
+#: The default's median cost ratio, at most, per suite (the large ones by team size).
+RATIO_TARGETS = {"paper": 1.005, "random": 1.02, "crowded": 1.04, 50: 1.05, 100: 1.08}
 LARGE_TIME_MAX_S = 10.0
 LARGE_RSS_MAX_MB = 2048.0
 #: Least speed-ups 1 -> 2 threads, idle, of the threads suite: (group, what timed) -> x.
@@ -172,6 +187,9 @@ class Run:
     threads: int
     peak_rss_mb: float | None = None
     solve_s: float | None = None
+    min_separation_km: float | None = None
+    pairs_below: int = 0  # pairs of UAVs closer than separation_km (not exempt)
+    threat_km: float = 0.0  # flown inside threats
     load_1min: float = field(default_factory=lambda: os.getloadavg()[0])  # at the run's end
 
 
@@ -260,6 +278,9 @@ def _run_of(plan, scenario: Scenario, **extra) -> Run:
         eta_s=plan.eta_s,
         turn_violations=sum(turn_violations(c.nodes, nx, turn) for c in chosen if c),
         threads=numba.get_num_threads(),
+        min_separation_km=plan.min_separation_km,
+        pairs_below=len({tuple(v.uavs) for v in plan.violations}),
+        threat_km=float(sum(f.inside_km for f in flown if f)),
         **extra,
     )
 
@@ -398,7 +419,7 @@ def _large_child(uavs: int, side: int, seed: int, planner: str) -> Run:
 def _large_suite(cases, n_runs, runs, notes, tick) -> None:
     ctx = get_context("spawn")
     for uavs, side in cases:
-        suite = f"large {uavs} UAVs {side}x{side}"
+        suite = _large_name(uavs, side)
         for name in LARGE_PLANNERS:
             runs[(suite, name)] = []
         for seed in range(1, n_runs + 1):
@@ -582,6 +603,11 @@ def _row(suite: str, planner: str, rs: list[Run], bounds) -> dict:
         "eta_found": len(etas),
         "eta_s": _median(etas),
         "turn_violations": sum(r.turn_violations for r in rs),
+        "min_separation_km": min((r.min_separation_km for r in rs
+                                  if r.min_separation_km is not None), default=None),
+        "pairs_below": sum(r.pairs_below for r in rs),
+        "runs_with_pairs": sum(r.pairs_below > 0 for r in rs),
+        "threat_km": sum(r.threat_km for r in rs),
         "failed_runs": sum(not math.isfinite(r.cost) for r in rs),
         "threads": max((r.threads for r in rs), default=None),
         "peak_rss_mb": max(rss, default=None),
@@ -594,24 +620,21 @@ def _targets(runs: dict, rows: list[dict]) -> list[Target]:
     out = []
     by = {(r["suite"], r["planner"]): r for r in rows}
     for suite in ("paper", "random", "crowded"):
-        d, pr = by.get((suite, DEFAULT)), by.get((suite, "prioritized"))
+        d, pr, nd = (by.get((suite, k)) for k in (DEFAULT, "prioritized", NODES))
         if d is None or pr is None:
             continue
+        out += _separation_targets(suite, by, RATIO_TARGETS[suite])
         dm, pm = d["cost_ratio_median"], pr["cost_ratio_median"]
-        pairs = list(zip(runs[(suite, DEFAULT)], runs[(suite, "prioritized")], strict=True))
-        clean = [sum(r.shared_nodes == 0 for r in rs) for rs in zip(*pairs, strict=True)]
         out.append(Target(dm <= pm, f"{suite}: default median cost ratio {dm:.4f} <= "
-                                    f"prioritized {pm:.4f} (conflict-free in {clean[0]} and "
-                                    f"{clean[1]} of {len(pairs)} runs)"))
-        free = [(a, b) for a, b in pairs if b.shared_nodes == 0]
-        bad = [a for a, b in free if a.shared_nodes > 0]
-        names = ", ".join(f"{a.scenario}/seed {a.seed} ({a.shared_nodes})" for a in bad[:5])
-        out.append(Target(not bad, f"{suite}: default shares no node in the {len(free)} runs "
-                                   f"where prioritized shares none ({len(bad)} do"
-                                   f"{': ' + names if bad else ''})"))
-        if suite == "paper":
-            out.append(Target(dm <= PAPER_RATIO_MAX, f"paper: default median cost ratio "
-                                                     f"{dm:.4f} <= {PAPER_RATIO_MAX}"))
+                                    f"prioritized {pm:.4f}"))
+        if nd is not None:
+            out.append(_node_rule_target(suite, runs))
+        if suite == "paper" and nd is not None:
+            nm = nd["cost_ratio_median"]
+            out.append(Target(dm <= nm + 1e-9 and d["eta_s"] <= nd["eta_s"] + 1e-6,
+                              f"paper: the default's plan is no worse than the node rule's: "
+                              f"median cost ratio {dm:.4f} (nodes {nm:.4f}), ETA "
+                              f"{d['eta_s']:.1f} s (nodes {nd['eta_s']:.1f} s)"))
     for suite in ("paper", "random", "crowded"):
         mm, ant = by.get((suite, MMAS_PAPER)), by.get((suite, AS_PAPER))
         if mm is None or ant is None:
@@ -623,25 +646,64 @@ def _targets(runs: dict, rows: list[dict]) -> list[Target]:
             f"{suite}: Max-Min (paper heuristic, no repair) median cost ratio "
             f"{mm['cost_ratio_median']:.4f} < ant-system's {ant['cost_ratio_median']:.4f} "
             f"(cheaper in {wins} of {mm['runs']} runs)"))
-    for (uavs, side), limit in (((50, 301), True), ((100, 501), False)):
-        suite = f"large {uavs} UAVs {side}x{side}"
+    for uavs, side in LARGE_CASES:
+        suite = _large_name(uavs, side)
         if (suite, DEFAULT) not in runs:
             continue
         rs = runs[(suite, DEFAULT)]
         if not rs:
             out.append(Target(False, f"{suite}: the default planner did not finish"))
             continue
+        if uavs in RATIO_TARGETS:
+            out += _separation_targets(suite, by, RATIO_TARGETS[uavs])
         t, rss = max(r.plan_s for r in rs), max(r.peak_rss_mb for r in rs)
-        if limit:
-            out.append(Target(t <= LARGE_TIME_MAX_S and rss <= LARGE_RSS_MAX_MB,
-                              f"{suite}: default planned in {t:.2f} s (<= {LARGE_TIME_MAX_S} "
-                              f"s) with peak RSS {rss:.0f} MiB (<= {LARGE_RSS_MAX_MB:.0f})"))
-        else:
-            out.append(Target(True, f"{suite}: default finished in {t:.2f} s, peak RSS "
-                                    f"{rss:.0f} MiB"))
+        text = f"{suite}: default planned in {t:.2f} s with peak RSS {rss:.0f} MiB"
+        out.append(Target(t <= LARGE_TIME_MAX_S and rss <= LARGE_RSS_MAX_MB,
+                          f"{text} (<= {LARGE_TIME_MAX_S} s, <= {LARGE_RSS_MAX_MB:.0f} MiB)")
+                   if uavs >= 50 else Target(None, text))
     for suite in THREADS_SUITES:
         out += _thread_targets(runs, suite)
     return out
+
+
+def _separation_targets(suite: str, by: dict, ratio_max: float) -> list[Target]:
+    """The default's cost, its separation in every run, and its threat km against the
+    exact planner's (which ignores the others: what separation adds is the difference)."""
+    d, ex = by[(suite, DEFAULT)], by.get((suite, "exact"))
+    dm = d["cost_ratio_median"]
+    closest = d["min_separation_km"]
+    out = [Target(dm is not None and dm <= ratio_max,
+                  f"{suite}: default median cost ratio {_num(dm, '.4f')} <= {ratio_max}"),
+           Target(d["runs_with_pairs"] == 0,
+                  f"{suite}: default keeps every pair separated in every run "
+                  f"({d['pairs_below']} pairs below the separation in "
+                  f"{d['runs_with_pairs']} of {d['runs']} runs; closest approach "
+                  f"{_num(closest, '.3f')} km)")]
+    if ex is not None:
+        out.append(Target(None, f"{suite}: threat km flown, default {d['threat_km']:.2f}, "
+                                f"exact {ex['threat_km']:.2f} (separation adds "
+                                f"{d['threat_km'] - ex['threat_km']:+.2f} km over "
+                                f"{d['runs']} runs)"))
+    return out
+
+
+def _node_rule_target(suite: str, runs: dict) -> Target:
+    """The node rule's promise: where prioritized shares no node, neither does ``aco/nodes``."""
+    pairs = list(zip(runs[(suite, NODES)], runs[(suite, "prioritized")], strict=True))
+    free = [(a, b) for a, b in pairs if b.shared_nodes == 0]
+    bad = [a for a, b in free if a.shared_nodes > 0]
+    names = ", ".join(f"{a.scenario}/seed {a.seed} ({a.shared_nodes})" for a in bad[:5])
+    return Target(not bad, f"{suite}: {NODES} shares no node in the {len(free)} runs where "
+                           f"prioritized shares none ({len(bad)} do"
+                           f"{': ' + names if bad else ''})")
+
+
+def _num(x, fmt: str) -> str:
+    return "-" if x is None else format(x, fmt)
+
+
+def _large_name(uavs: int, side: int) -> str:
+    return f"large {uavs} UAVs {side}x{side}"
 
 
 def _thread_targets(runs: dict, suite: str) -> list[Target]:
@@ -716,7 +778,7 @@ def run_bench(
         with_peer = reason is None
         if reason:
             result.notes.append(reason)
-    cases = LARGE_CASES if large_100 else LARGE_CASES[:2]
+    cases = LARGE_CASES if large_100 else LARGE_CASES[:-1]
     per_run = len(PLANNERS) + with_peer
     total = sum(
         counts[s] * (per_run if s in ("paper", "random", "crowded") else

@@ -757,8 +757,9 @@ def print_bench(result, console: Console = out) -> None:
     """The benchmark's table, its notes, then every target as met or NOT met."""
     table = Table(title="uavplan bench (cost ratio: team Eq. 3 cost / exact lower bound)")
     cols = ("suite", "planner", "runs", "plan s med", "plan s max", "cost ratio med",
-            "cost ratio worst", "shared nodes (runs)", "crossings", "ETA found", "ETA s med",
-            "turn viol.", "peak RSS MiB")
+            "cost ratio worst", "closest km", "pairs < sep (runs)", "threat km",
+            "shared nodes (runs)", "crossings", "ETA found", "ETA s med", "turn viol.",
+            "peak RSS MiB")
     for col in cols:
         text = col in ("suite", "planner")
         table.add_column(col, justify="left" if text else "right", no_wrap=text)
@@ -766,13 +767,14 @@ def print_bench(result, console: Console = out) -> None:
         table.add_row(
             r["suite"], r["planner"], str(r["runs"]), _fmt(r["plan_s_median"], ".3f"),
             _fmt(r["plan_s_max"], ".3f"), _fmt(r["cost_ratio_median"], ".4f"),
-            _fmt(r["cost_ratio_worst"], ".4f"),
+            _fmt(r["cost_ratio_worst"], ".4f"), _fmt(r["min_separation_km"], ".3f"),
+            f"{r['pairs_below']} ({r['runs_with_pairs']})", f"{r['threat_km']:.2f}",
             f"{r['shared_nodes']} ({r['runs_with_shared_nodes']})", str(r["crossings"]),
             f"{r['eta_found']}/{r['runs']}", _fmt(r["eta_s"]), str(r["turn_violations"]),
             _fmt(r["peak_rss_mb"], ".0f"),
         )
     # wide enough for every column, on a narrow terminal too (a pipe counts as 80 wide)
-    wide = Console(file=console.file, width=max(console.width, 180), highlight=False,
+    wide = Console(file=console.file, width=max(console.width, 210), highlight=False,
                    markup=False, emoji=False, force_terminal=console.is_terminal,
                    color_system=console.color_system)
     wide.print(table)

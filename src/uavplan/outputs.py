@@ -61,6 +61,7 @@ class _Cost(_Read):
     total: Finite
     threat: NonNeg
     fuel: NonNeg
+    inside_threat_km: NonNeg = 0.0
 
 
 class _Candidate(_Read):

@@ -158,8 +158,8 @@ class UavPlan:
                 for k in self.candidates
             ],
             "corners_km": c.flight.corners_km.tolist() if c and c.flight else [],
-            "flown_cost": {"total": flown.total, "threat": flown.threat, "fuel": flown.fuel}
-            if flown else None,
+            "flown_cost": {"total": flown.total, "threat": flown.threat, "fuel": flown.fuel,
+                           "inside_threat_km": flown.inside_km} if flown else None,
             "smoothed_km": traj.sample(SAMPLE_KM).tolist() if traj else [],
             "min_turn_radius_km": traj.min_radius_km if traj else None,
             **_flyability(self.envelope, self.verdict),

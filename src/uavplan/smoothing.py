@@ -294,14 +294,15 @@ class FlownCost:
     """Eq. 3 of a polyline on its continuous geometry, and its keep-out term.
 
     ``total = f * threat + (1 - f) * fuel`` (``fuel`` is the length, km); ``keep_out`` is
-    the planners' keep-out term on the same geometry. ``planning`` is what the shortcuts
-    compare: ``total + keep_out``.
+    the planners' keep-out term on the same geometry, ``inside_km`` the length flown inside
+    a threat. ``planning`` is what the shortcuts compare: ``total + keep_out``.
     """
 
     total: float
     threat: float
     fuel: float
     keep_out: float
+    inside_km: float = 0.0
 
     @property
     def planning(self) -> float:
@@ -441,7 +442,7 @@ def flown_cost(path, mesh) -> FlownCost:
     if isinstance(path, Trajectory):
         fuel = path.length_km
     return FlownCost(f * threat + (1.0 - f) * fuel, threat, fuel,
-                     mesh.keep_out_per_km * (inside + MARGIN_SHARE * near))
+                     mesh.keep_out_per_km * (inside + MARGIN_SHARE * near), inside)
 
 
 # -- shortcuts --------------------------------------------------------------------------------
