@@ -130,7 +130,7 @@ def walk_throughput(scenario, heuristic: str, calls: int) -> dict:
     seeds = rng.integers(0, 2**64, size=calls + 1, dtype=np.uint64)
     graph = (mesh.neighbor, mesh.cost, mesh.nx, mesh.spacing_km)
     team = (starts, heads, targets, turn)
-    steer = (heur, ctg, slot, eps, p.alpha, p.beta)
+    steer = (heur, ctg, slot, eps, p.alpha, p.beta, True)
     rules = (p.rho, p.q, p.tau_min, p.tau_max, K.RULE_BELOW_MEAN, True)
     walks = (np.zeros((1, mesh.n_nodes), dtype=np.int64),
              np.zeros((n_col, m, max_steps + 1), dtype=np.int32),
@@ -195,7 +195,7 @@ def count_shared(plan) -> int:
 def quality(cases) -> dict:
     """``cases``: (label, scenario, seed). Per planner: ratio to the exact team cost."""
     rows = {f"{a}/{h}" if h else a: {"ratios": [], "eq3_ratios": [], "shared": [],
-                                      "status": []} for a, h in PLANNERS}
+                                      "pairs": [], "status": []} for a, h in PLANNERS}
     for _, scenario, seed in cases:
         mesh = Mesh.from_scenario(scenario)
         exact = plan_team(with_planner(scenario, algorithm="exact"), mesh)
@@ -207,13 +207,14 @@ def quality(cases) -> dict:
             row["ratios"].append(team_cost(plan, mesh) / optimum)
             row["eq3_ratios"].append(eq3_cost(plan) / optimum_eq3)
             row["shared"].append(count_shared(plan))
+            row["pairs"].append(len({tuple(v.uavs) for v in plan.violations}))
             row["status"].append(plan.status)
     for row in rows.values():
         r = row["ratios"]
         row.update(median=statistics.median(r), worst=max(r),
                    eq3_median=statistics.median(row["eq3_ratios"]),
                    eq3_worst=max(row["eq3_ratios"]), shared_total=sum(row["shared"]),
-                   shared_max=max(row["shared"]),
+                   shared_max=max(row["shared"]), pairs_max=max(row["pairs"]),
                    not_ok=sum(1 for s in row["status"] if s != "ok"))
     return rows
 
@@ -258,8 +259,8 @@ def main(argv=None) -> int:
          "M steps/s", 10.0, ">="),
         ("paper scenario, aco/cost-to-go median ratio", paper_q["aco/cost-to-go"]["median"],
          "", 1.02, "<="),
-        ("paper scenario, aco/cost-to-go shared nodes (max)",
-         paper_q["aco/cost-to-go"]["shared_max"], "", 0, "<="),
+        ("paper scenario, aco/cost-to-go pairs closer than the separation (max)",
+         paper_q["aco/cost-to-go"]["pairs_max"], "", 0, "<="),
         ("random scenarios, aco/cost-to-go median ratio", random_q["aco/cost-to-go"]["median"],
          "", 1.05, "<="),
     ]
@@ -286,12 +287,14 @@ def main(argv=None) -> int:
         t = Table(title=title + ": chosen team cost / exact optimum (mesh cost; Eq. 3 "
                   "reported cost alongside)")
         for col in ("planner", "median", "worst", "Eq. 3 median", "Eq. 3 worst",
-                    "shared nodes (total)", "shared (max)", "runs not ok"):
+                    "shared nodes (total)", "shared (max)", "pairs < sep (max)",
+                    "runs not ok"):
             t.add_column(col, justify="left" if col == "planner" else "right")
         for name, row in rows.items():
             t.add_row(name, f"{row['median']:.4f}", f"{row['worst']:.4f}",
                       f"{row['eq3_median']:.4f}", f"{row['eq3_worst']:.4f}",
-                      str(row["shared_total"]), str(row["shared_max"]), str(row["not_ok"]))
+                      str(row["shared_total"]), str(row["shared_max"]), str(row["pairs_max"]),
+                      str(row["not_ok"]))
         console.print(t)
 
     t = Table(title="targets")

@@ -48,8 +48,8 @@ def _steer(team, heuristic, alpha, beta):
     _, _, _, ctg, slot = team
     if heuristic == K.HEUR_PAPER:
         return heuristic, np.zeros((1, 1, 8), dtype=np.float32), np.zeros_like(slot), 0.0, \
-            alpha, beta
-    return heuristic, ctg, slot, 0.05, alpha, beta
+            alpha, beta, True
+    return heuristic, ctg, slot, 0.05, alpha, beta, True
 
 
 def _found(n_col, n_keep, max_steps, n_it):

@@ -20,7 +20,7 @@ from uavplan.threats import ThreatDisc
 
 def _grid(samples, radius, extent=30.0):
     n = int(math.ceil(2 * extent / radius))
-    grid = ST.new_grid(-extent, -extent, radius, n, n, len(samples) + 1)
+    grid = ST.new_grid(-extent, -extent, radius, n, n, len(samples) + 1, 0.0, 7.0, 15)
     for owner in sorted({int(o) for *_, o in samples}):
         mine = np.array([[t, x, y] for t, x, y, o in samples if int(o) == owner])
         ST.add_samples(*grid, mine, float(owner))
@@ -39,7 +39,8 @@ def test_blocked_times_are_the_samples_near_a_point():
     for _ in range(50):
         px, py = rng.uniform(-9, 9, 2)
         skip = rng.random(3) < 0.3
-        got, m = ST._blocked_times(*grid, px, py, 1.5, 0.5, skip, np.empty((4, 2)))
+        got, m = ST._blocked_times(*grid, px, py, 1.5, 0.5, skip, -np.inf, np.inf,
+                                   np.empty((4, 2)))
         want = naive.blocked_times(samples, px, py, 1.5, skip)
         assert np.allclose(got[:m, 0] + 0.5, want) and np.allclose(got[:m, 1] - 0.5, want)
 
@@ -101,7 +102,7 @@ def test_timed_search_matches_the_twin():
         skip = np.zeros(2, dtype=np.bool_)
         path = ST.timed_astar(mesh.neighbor, mesh.cost, mesh.step_km, mesh.nx,
                               mesh.spacing_km, h, start, -1, target, 1, 0.0, 4.0, *grid,
-                              1.5, 0.4, skip, skip, 0.0, 10**7, 1.5, 0.0)
+                              1.5, 0.4, skip, skip, skip, 0.0, 10**7, 1.5, 0.0)
         want = naive.timed_path_cost(mesh.neighbor, mesh.cost, mesh.step_km, mesh.nx,
                                      mesh.spacing_km, start, -1, target, 1, 0.0, 4.0,
                                      samples, 1.5, 0.4)

@@ -2,8 +2,10 @@
 when a UAV may pass each point of its path without coming too close to them.
 
 *Occupancy.* The scheduled UAVs' positions, sampled every ``step_s``, are kept in a grid of
-square cells (per cell a linked list of samples: a time span, a position, an owner; a
-flying UAV's samples span one instant, a holding circle's points the whole hold). A UAV
+square cells and time buckets (per cell and bucket a linked list of samples: a time
+span, a position, an owner; a flying UAV's samples span one instant, a holding circle's
+points the whole hold, and are kept in every bucket they span), so that a question about
+one instant looks only at the samples of its bucket. A UAV
 at point ``p`` at time ``t`` is *blocked* when a sample within ``radius_km`` of ``p`` spans
 a time within ``half_s`` of ``t`` (``radius_km`` is the separation plus what the sampling
 and the knots' spacing can hide; ``half_s`` half the sampling step and what the knots'
@@ -30,19 +32,21 @@ MAX_INTERVALS = 48
 #: Points of each move the timed search checks (its quarter points, the last its node).
 EDGE_CHECKS = 4
 #: The timed search does not step back onto any of the last this many nodes of its path.
-LOOP_CHECK = 64
+LOOP_CHECK = 16
 
 
 @njit(cache=True)
-def new_grid(x0, y0, cell_km, nx, ny, capacity):
+def new_grid(x0, y0, cell_km, nx, ny, capacity, t0_s, bucket_s, nt):
     """An empty occupancy grid: ``(head, meta, samples, nxt)``; ``meta`` holds the
-    origin, the cell size, the grid's shape and the number of samples, ``samples`` rows
-    ``(t_from, t_to, x, y, owner)``: the owner is near ``(x, y)`` from ``t_from`` to
-    ``t_to``."""
-    head = np.full(nx * ny, -1, dtype=np.int64)
-    meta = np.array([x0, y0, cell_km, nx, ny, 0.0])
+    origin, the cell size, the grid's shape, the number of samples, and the time buckets
+    (the first's start, their length, how many: times before and after fall in the first
+    and the last), ``samples`` rows ``(t_from, t_to, x, y, owner)``: the owner is near
+    ``(x, y)`` from ``t_from`` to ``t_to``. ``capacity`` counts a sample once per bucket
+    it spans (:func:`bucket_span`)."""
+    head = np.full(nx * ny * nt, -1, dtype=np.int32)
+    meta = np.array([x0, y0, cell_km, nx, ny, 0.0, t0_s, bucket_s, nt])
     samples = np.empty((capacity, 5))
-    nxt = np.empty(capacity, dtype=np.int64)
+    nxt = np.empty(capacity, dtype=np.int32)
     return head, meta, samples, nxt
 
 
@@ -55,15 +59,36 @@ def _cell(meta, x, y):
 
 
 @njit(cache=True)
+def _bucket(meta, t):
+    b = (t - meta[6]) / meta[7]
+    nt = int(meta[8])
+    if not b > 0.0:  # before the first, or NaN
+        return 0
+    if b >= nt:
+        return nt - 1
+    return int(b)
+
+
+@njit(cache=True)
+def bucket_span(meta, t_from, t_to):
+    """How many buckets a sample spanning ``t_from`` to ``t_to`` is kept in."""
+    return _bucket(meta, t_to) - _bucket(meta, t_from) + 1
+
+
+@njit(cache=True)
 def _put(head, meta, samples, nxt, t_from, t_to, x, y, owner):
-    n = int(meta[5])
     i, j = _cell(meta, x, y)
-    c = j * int(meta[3]) + i
-    samples[n, 0], samples[n, 1], samples[n, 2], samples[n, 3], samples[n, 4] = (
-        t_from, t_to, x, y, owner)
-    nxt[n] = head[c]
-    head[c] = n
-    meta[5] = n + 1
+    cells = int(meta[3]) * int(meta[4])
+    for b in range(_bucket(meta, t_from), _bucket(meta, t_to) + 1):
+        n = int(meta[5])
+        if n == samples.shape[0]:
+            raise ValueError("the occupancy grid is full")
+        c = b * cells + j * int(meta[3]) + i
+        samples[n, 0], samples[n, 1], samples[n, 2], samples[n, 3], samples[n, 4] = (
+            t_from, t_to, x, y, owner)
+        nxt[n] = head[c]
+        head[c] = n
+        meta[5] = n + 1
 
 
 @njit(cache=True)
@@ -84,29 +109,33 @@ def add_area(head, meta, samples, nxt, points, t_from, t_to, owner):
 
 
 @njit(cache=True)
-def _blocked_times(head, meta, samples, nxt, px, py, radius, half, skip, out):
-    """The time spans near ``(px, py)`` of owners whose ``skip`` flag is not set, as rows
-    ``(t_from - half, t_to + half)`` of ``out`` sorted by their start; returns how many."""
+def _blocked_times(head, meta, samples, nxt, px, py, radius, half, skip, t_lo, t_hi, out):
+    """The time spans near ``(px, py)`` of owners whose ``skip`` flag is not set, of the
+    buckets from ``t_lo - half`` to ``t_hi + half``, as rows ``(t_from - half, t_to +
+    half)`` of ``out`` sorted by their start (a span kept in several buckets may come
+    more than once); returns how many."""
     nx = int(meta[3])
+    cells = nx * int(meta[4])
     i0, j0 = _cell(meta, px - radius, py - radius)
     i1, j1 = _cell(meta, px + radius, py + radius)
     r2 = radius * radius
     m = 0
-    for j in range(j0, j1 + 1):
-        for i in range(i0, i1 + 1):
-            k = head[j * nx + i]
-            while k >= 0:
-                dx = samples[k, 2] - px
-                dy = samples[k, 3] - py
-                if dx * dx + dy * dy < r2 and not skip[int(samples[k, 4])]:
-                    if m == out.shape[0]:
-                        grown = np.empty((2 * m, 2))
-                        grown[:m] = out
-                        out = grown
-                    out[m, 0] = samples[k, 0] - half
-                    out[m, 1] = samples[k, 1] + half
-                    m += 1
-                k = nxt[k]
+    for b in range(_bucket(meta, t_lo - half), _bucket(meta, t_hi + half) + 1):
+        for j in range(j0, j1 + 1):
+            for i in range(i0, i1 + 1):
+                k = head[b * cells + j * nx + i]
+                while k >= 0:
+                    dx = samples[k, 2] - px
+                    dy = samples[k, 3] - py
+                    if dx * dx + dy * dy < r2 and not skip[int(samples[k, 4])]:
+                        if m == out.shape[0]:
+                            grown = np.empty((2 * m, 2))
+                            grown[:m] = out
+                            out = grown
+                        out[m, 0] = samples[k, 0] - half
+                        out[m, 1] = samples[k, 1] + half
+                        m += 1
+                    k = nxt[k]
     if m > 1:
         order = np.argsort(out[:m, 0])
         out[:m] = out[:m][order]
@@ -200,7 +229,7 @@ def schedule(s_km, xy, vmin, vmax, t_dep, t_arr, head, meta, samples, nxt, radiu
             if not ok:
                 return np.empty(0)
         times, m = _blocked_times(head, meta, samples, nxt, xy[k, 0], xy[k, 1], radius, half,
-                                  skip_at[k], times)
+                                  skip_at[k], cand_lo[0], cand_hi[nc - 1], times)
         n = 0
         for q in range(nc):
             got = _free_parts(cand_lo[q], cand_hi[q], times, m, part_lo, part_hi, cap - n)
@@ -255,32 +284,35 @@ def _is_blocked(head, meta, samples, nxt, px, py, t, radius, half, skip):
     """Whether a sample of an owner not in ``skip`` lies within ``radius`` of ``(px, py)``
     and ``half`` of ``t``."""
     nx = int(meta[3])
+    cells = nx * int(meta[4])
     i0, j0 = _cell(meta, px - radius, py - radius)
     i1, j1 = _cell(meta, px + radius, py + radius)
     r2 = radius * radius
-    for j in range(j0, j1 + 1):
-        for i in range(i0, i1 + 1):
-            k = head[j * nx + i]
-            while k >= 0:
-                if samples[k, 0] - half < t < samples[k, 1] + half:
-                    dx = samples[k, 2] - px
-                    dy = samples[k, 3] - py
-                    if dx * dx + dy * dy < r2 and not skip[int(samples[k, 4])]:
-                        return True
-                k = nxt[k]
+    for b in range(_bucket(meta, t - half), _bucket(meta, t + half) + 1):
+        for j in range(j0, j1 + 1):
+            for i in range(i0, i1 + 1):
+                k = head[b * cells + j * nx + i]
+                while k >= 0:
+                    if samples[k, 0] - half < t < samples[k, 1] + half:
+                        dx = samples[k, 2] - px
+                        dy = samples[k, 3] - py
+                        if dx * dx + dy * dy < r2 and not skip[int(samples[k, 4])]:
+                            return True
+                    k = nxt[k]
     return False
 
 
 @njit(cache=True)
 def timed_astar(neighbor, cost, step_km, nx, spacing, h, start, head, target, turn, t0_s,
                 s_per_km, head_g, meta, samples, nxt, radius, half, skip_start, skip_end,
-                exempt_km, budget, near_radius, near_km):
+                skip_path, exempt_km, budget, near_radius, near_km):
     """The cheapest path ``start -> target`` (moves obeying the turning rule, ``head`` the
     heading into ``start``) whose moves (at :data:`EDGE_CHECKS` points each, the last its
     node) are not blocked when a UAV leaving ``start`` at
     ``t0_s`` and flying ``s_per_km`` seconds a km passes them; ``h`` is a lower bound of
     each node's cost to the target. Within ``exempt_km`` of the start (the target) the
-    samples of the owners in ``skip_start`` (``skip_end``) do not block; within ``near_km``
+    samples of the owners in ``skip_start`` (``skip_end``) do not block, elsewhere those in
+    ``skip_path`` (the UAV's own: its holding circle); within ``near_km``
     of them the clearance is ``near_radius`` instead of ``radius`` (a wide berth away from
     the ends keeps the path clear when it is flown a little faster or slower than assumed;
     at the ends there may be no room for it). Returns the nodes (empty when none is found
@@ -299,7 +331,6 @@ def timed_astar(neighbor, cost, step_km, nx, spacing, h, start, head, target, tu
     tx, ty = (target % nx) * spacing, (target // nx) * spacing
     e2 = exempt_km * exempt_km
     n2 = near_km * near_km
-    no_skip = np.zeros_like(skip_start)
     expanded = 0
     while size > 0 and expanded < budget:
         size = _heap_pop(keys, items, size)
@@ -353,7 +384,7 @@ def timed_astar(neighbor, cost, step_km, nx, spacing, h, start, head, target, tu
                 elif dt2 < e2:
                     skip = skip_end
                 else:
-                    skip = no_skip
+                    skip = skip_path
                 clear = near_radius if min(ds2, dt2) < n2 else radius
                 t = t0_s + (length[key] + f * step_km[d]) * s_per_km
                 if _is_blocked(head_g, meta, samples, nxt, px, py, t, clear, half, skip):

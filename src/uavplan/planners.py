@@ -15,8 +15,8 @@ there.
 
 from __future__ import annotations
 
-from collections.abc import Callable
-from dataclasses import dataclass
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Protocol
 
 from .statuses import PlannerStatus
@@ -48,12 +48,15 @@ class Query:
 @dataclass(frozen=True, eq=False)
 class PlannerResult:
     """A planner's answer: per UAV its candidate node paths (cheapest first; none when it
-    found no path), its best cost per iteration, and its dead ants (ACO)."""
+    found no path), its best cost per iteration, and its dead ants (ACO). ``bounds`` may
+    give, per target node, a lower bound of each node's cost to it (what the planner
+    computed anyway; the searches after it use it instead of computing it again)."""
 
     status: PlannerStatus
     paths: tuple[tuple[np.ndarray, ...], ...]
     convergence: tuple[tuple[float, ...], ...]
     dead_ants: tuple[int, ...]
+    bounds: Mapping[int, np.ndarray] = field(default_factory=dict)
 
 
 class Planner(Protocol):

@@ -332,7 +332,7 @@ def plan_team(
         separated = separate_in_space_time(
             query, cands, lambda later: decide_now([], later),
             lambda d: _flown(d, uavs, departures, flights), p.separation_km, stop, query.ids,
-            before, p.speed_profiles)
+            before, p.speed_profiles, found.bounds)
         decision, tables = separated.decision, separated.tables
     else:
         decision, notes = decide_now([]), []

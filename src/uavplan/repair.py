@@ -194,8 +194,14 @@ class Separated:
 #: Later ETAs tried, as shares of the flight time to the earliest ETA: a later ETA gives
 #: the UAVs speed slack to pass the same places at different moments.
 ETA_STEPS = (0.0, 0.05, 0.1, 0.2)
+#: Passes with reroutes per ETA, each timing first the UAVs that the passes before could
+#: not place.
+REROUTE_PASSES = 3
 #: Expansions a timed reroute may spend, per (node, heading) state of the mesh.
 REROUTE_BUDGET = 4
+#: The timed search's weight on its heuristic (weighted A*: a path at most this much
+#: dearer than the cheapest clear one, found with far fewer expansions).
+REROUTE_WEIGHT = 1.1
 #: Timed searches per reroute at most (each at the speed the last one's path takes).
 REROUTE_SPEED_TRIES = 3
 #: What a timed reroute keeps beyond the separation away from its ends (km, at least the
@@ -204,28 +210,36 @@ REROUTE_BERTH_KM = 1.0
 
 
 def _timed_reroute(query: Query, k: int, flown: Flown, scheduler, separation_km: float,
-                   heuristic: dict) -> np.ndarray:
+                   heuristic: dict, hold_km: float = 0.0) -> np.ndarray:
     """UAV ``k``'s cheapest path that keeps clear of where the UAVs timed so far are when it
     passes, flying at the speed that path takes to arrive on time (the search assumes a
     speed, and is run again at the speed its path takes while their lengths differ by
-    more than 1%); empty when there is none."""
+    more than 1%); empty when there is none. A UAV that flies ``hold_km`` of holding loops
+    first sets out when they end, at its speed (its loops absorb a new path's length)."""
     mesh = query.mesh
     target = int(query.targets[k])
     if target not in heuristic:
         blocked = np.zeros(mesh.n_nodes, dtype=np.bool_)
         heuristic[target] = S.node_cost_to_go(mesh.neighbor, mesh.cost, target, blocked)
+    h = heuristic[target] * REROUTE_WEIGHT
     flight_s = flown.arrival_s - flown.departure_s
     length = flown.trajectory.length_km
+    departure_s, tries = flown.departure_s, REROUTE_SPEED_TRIES
+    if hold_km:
+        hold_s = hold_km * 1000.0 / flown.timing.speed_mps
+        departure_s, flight_s, length = departure_s + hold_s, flight_s - hold_s, length - hold_km
+        tries = 1
     skip = scheduler._skip(k, np.array([mesh.xy(int(query.starts[k])), mesh.xy(target)]))
-    skip[:, k] = True
+    own = np.zeros(skip.shape[1], dtype=np.bool_)
+    own[k] = True  # its holding circle, in the grid before it is timed
     found = np.empty(0, dtype=np.int64)
-    for _ in range(REROUTE_SPEED_TRIES):
+    for _ in range(tries):
         path = ST.timed_astar(mesh.neighbor, mesh.cost, mesh.step_km, mesh.nx,
-                              mesh.spacing_km, heuristic[target], int(query.starts[k]),
-                              int(query.headings[k]), target, query.turn, flown.departure_s,
+                              mesh.spacing_km, h, int(query.starts[k]),
+                              int(query.headings[k]), target, query.turn, departure_s,
                               flight_s / max(length, 1e-9), *scheduler.grid,
                               separation_km + max(REROUTE_BERTH_KM, mesh.spacing_km),
-                              retiming.SAMPLE_S / 2.0, skip[0], skip[1], separation_km,
+                              retiming.SAMPLE_S / 2.0, skip[0], skip[1], own, separation_km,
                               REROUTE_BUDGET * mesh.n_nodes * 8,
                               separation_km + retiming.TIGHT_KM, 3.0 * separation_km)
         path = _without_loops(mesh, path, int(query.headings[k]), query.turn)
@@ -261,17 +275,19 @@ def _without_loops(mesh, path: np.ndarray, heading: int, turn: int) -> np.ndarra
 
 SpaceTimeDecide = Callable[["float | None"], Decision]
 
-#: A UAV that flies holding loops is given this share of its speed range above its least
-#: speed (and loops to match): at the least speed it could neither fly its path slower
-#: nor its loops faster, and so could not give way in time at all.
+#: A holding UAV that could not be timed, or is in conflict, is given this share of its
+#: speed range above its least speed (and loops to match) in the next pass: at the least
+#: speed it could neither fly its path slower nor its loops faster, and so could not give
+#: way in time at all. (More speed, the same time: more distance flown, so only those.)
 HOLD_SLACK = 0.2
 
 
-def _hold_slack(decision: Decision, flown: list[Flown]) -> Decision:
-    """The decision with each holding UAV's speed raised to :data:`HOLD_SLACK` of its
-    range (the same ETA; more, or wider, loops)."""
+def _hold_slack(decision: Decision, flown: list[Flown], which) -> Decision:
+    """The decision with the speed of each holding UAV of ``which`` raised to
+    :data:`HOLD_SLACK` of its range (the same ETA; more, or wider, loops)."""
     timings = list(decision.timing)
-    for k, f in enumerate(flown):
+    for k in which:
+        f = flown[k]
         t = timings[k]
         if t is None or not t.hold_loops or f.arrival_s is None:
             continue
@@ -285,16 +301,19 @@ def _hold_slack(decision: Decision, flown: list[Flown]) -> Decision:
                          for t in timings])
 
 
-def _time_team(query, cands, decision, flown, separation_km, before, stop, reroute,
+def _time_team(query, cands, decision, fly, separation_km, before, stop, reroute,
                heuristic, first=(), profiles=True):
     """One pass of prioritized planning in time (:mod:`uavplan.retiming`); with
     ``reroute``, a UAV that cannot be timed on its path is rerouted around the UAVs timed
-    before it (a timed A*) and timed on the new path. Returns the decision (with the
+    before it (a timed A*) and timed on the new path (a holding UAV keeps its speed and
+    flies the loops that fill its time on the new path). ``fly(decision)`` gives the
+    flights of a decision. Returns the decision (with the
     reroutes chosen), the flights, the timetables and the UAVs left untimed. The UAVs
     ``first`` are timed first, the others by least slack. Without ``profiles`` every UAV
     keeps its constant speed (a timetable only checks it). ``before[k]`` is what UAV ``k``
     flies before its departure (replanning: the rest of its old leg), which the others
     keep clear of."""
+    flown = fly(decision)
     n = len(flown)
     trajs = [f.trajectory for f in flown]
     deps = [f.departure_s for f in flown]
@@ -314,29 +333,45 @@ def _time_team(query, cands, decision, flown, separation_km, before, stop, rerou
             for k in range(n)]
     capacity = 2 * retiming.sample_capacity(trajs, deps, arrs)  # reroutes may be longer
     capacity += sum(len(sep_mod.track(m, retiming.SAMPLE_S)) for m in before if m is not None)
+    # holding loops first: every UAV keeps clear of a holding circle while it may be flown
+    choice, timings = list(decision.choice), list(decision.timing)
+    hold_km = [2.0 * np.pi * t.hold_radius_km * t.hold_loops if t else 0.0 for t in timings]
+    areas = [(trajs[k].at(np.linspace(0.0, 2.0 * np.pi * timings[k].hold_radius_km, 64)),
+              deps[k], deps[k] + hold_km[k] * 1000.0 / ranges[k][0], k)
+             for k in flying if hold_km[k]]
+    span = (min(deps[k] for k in flying), max(arrs[k] for k in flying))
     scheduler = retiming.Scheduler(extent, capacity, n, ends, separation_km,
-                                   max(r[1] for r in ranges))
+                                   max(r[1] for r in ranges), span_s=span, areas=areas)
     for k, m in enumerate(before):
         if m is not None:
             scheduler.add(k, m)
-    choice, timings = list(decision.choice), list(decision.timing)
     flown = list(flown)
-    # holding loops first: every UAV keeps clear of a holding circle while it may be flown
-    hold_km = [2.0 * np.pi * t.hold_radius_km * t.hold_loops if t else 0.0 for t in timings]
-    for k in flying:
-        if hold_km[k]:
-            circle = trajs[k].at(np.linspace(0.0, 2.0 * np.pi * timings[k].hold_radius_km, 64))
-            ST.add_area(*scheduler.grid, circle, deps[k],
-                        deps[k] + hold_km[k] * 1000.0 / ranges[k][0], float(k))
+    loops_changed = [False] * n
+
+    timed = [(k, m, _box(m, separation_km)) for k, m in enumerate(before) if m is not None]
+
+    def clear(k: int, motion) -> bool:
+        """Whether ``motion`` keeps the separation from every UAV timed so far (exactly)."""
+        box = _box(motion, 0.0)
+        for j, m, b in timed:
+            if j == k or np.any(box[:2] > b[2:]) or np.any(b[:2] > box[2:]):
+                continue
+            a = sep_mod.closest_approach(motion, m, separation_km)
+            if a is not None and a.distance_km < separation_km - sep_mod.TOL_KM:
+                return False
+        return True
 
     def timetable(k: int, trajectory, timing, flight):
-        """With room to spare first, else keeping the separation alone."""
+        """With room to spare first, else keeping the separation alone (the grid is then
+        no proof: the exact check decides, as it does for holding loops, which the grid
+        checks only where they end: the others keep clear of their whole circle)."""
         speeds = ranges[k] if profiles else (timing.speed_mps,) * 2
         cap = timing.speed_mps if flight.limit.speed_dependent else None
         for tight in (False, True):
             table = scheduler.timetable(k, trajectory, deps[k], arrs[k], speeds, hold_km[k],
                                         cap, tight)
-            if table is not None:
+            if table is not None and (not (tight or hold_km[k])
+                                      or clear(k, table.motion(trajectory))):
                 return table
         return None
 
@@ -346,27 +381,44 @@ def _time_team(query, cands, decision, flown, separation_km, before, stop, rerou
     for k in order:
         f = flown[k]
         table = None if stop() else timetable(k, f.trajectory, f.timing, f.flight)
-        if table is None and reroute and not hold_km[k] and not stop():
-            path = _timed_reroute(query, k, f, scheduler, separation_km, heuristic)
+        if table is None and reroute and not stop():
+            path = _timed_reroute(query, k, f, scheduler, separation_km, heuristic,
+                                  hold_km[k])
             if len(path):
                 a, _ = cands.offer(k, path, shortcuts=False)
                 flight = cands[k][a].flight
                 lo, hi = flight.window_s()
                 flight_s = arrs[k] - deps[k]
-                if a != choice[k] and lo <= flight_s <= hi:
+                timing = None
+                if a == choice[k]:
+                    pass
+                elif hold_km[k]:
+                    timing = flight.hold_at(f.timing.speed_mps, flight_s)
+                elif lo <= flight_s <= hi:
                     timing = flight.speed_for(flight_s)
-                    new = flight.trajectory(timing)
-                    table = timetable(k, new, timing, flight)
+                if timing is not None:
+                    tried = replace(decision, choice=[*choice[:k], a, *choice[k + 1:]],
+                                    timing=[*timings[:k], timing, *timings[k + 1:]])
+                    new = fly(tried)[k]
+                    was = hold_km[k]
+                    hold_km[k] = (2.0 * np.pi * timing.hold_radius_km * timing.hold_loops
+                                  if timing.hold_loops else 0.0)
+                    table = timetable(k, new.trajectory, timing, flight)
                     if table is not None:
-                        choice[k], timings[k] = a, timing
-                        flown[k] = Flown(new, deps[k], f.arrival_s, ranges[k], timing, flight)
+                        choice[k], timings[k], flown[k] = a, timing, new
+                        loops_changed[k] = bool(was)
+                    else:
+                        hold_km[k] = was
         if table is None:
             failed.append(k)
             table = retiming.Timetable.constant(flown[k].trajectory.length_km, deps[k],
                                                 arrs[k])
         tables[k] = table
-        hold_s = table.time_at(hold_km[k]) if hold_km[k] else -np.inf
-        scheduler.add(k, table.motion(flown[k].trajectory), from_s=hold_s)
+        # the holding circle is in the grid already, unless a reroute changed the loops
+        hold_s = table.time_at(hold_km[k]) if hold_km[k] and not loops_changed[k] else -np.inf
+        motion = table.motion(flown[k].trajectory)
+        scheduler.add(k, motion, from_s=hold_s)
+        timed.append((k, motion, _box(motion, separation_km)))
     decision = replace(decision, choice=choice, timing=timings,
                        speed_mps=[t.speed_mps if t else None for t in timings],
                        hold=[(t.hold_loops, t.hold_radius_km) if t and t.hold_loops else None
@@ -374,10 +426,16 @@ def _time_team(query, cands, decision, flown, separation_km, before, stop, rerou
     return decision, flown, tables, failed
 
 
+def _box(motion: np.ndarray, margin_km: float) -> np.ndarray:
+    """``(xmin, ymin, xmax, ymax)`` of where a motion goes, widened by ``margin_km``."""
+    xy = sep_mod.track(motion, 1.0)[:, 1:3]
+    return np.concatenate([xy.min(axis=0) - margin_km, xy.max(axis=0) + margin_km])
+
+
 def separate_in_space_time(query: Query, cands: CandidateSets, decide: SpaceTimeDecide,
                            fly: Callable[[Decision], list[Flown]], separation_km: float,
                            stop: Stop, ids, before: Sequence[np.ndarray | None] | None = None,
-                           profiles: bool = True) -> Separated:
+                           profiles: bool = True, bounds=None) -> Separated:
     """Keep every pair of UAVs ``separation_km`` apart at every instant.
 
     ``before[k]`` is the motion UAV ``k`` flies before its departure (when replanning: the
@@ -385,14 +443,19 @@ def separate_in_space_time(query: Query, cands: CandidateSets, decide: SpaceTime
     decider's choice (the cheapest, conflicts aside) is timed UAV after UAV so that
     each keeps clear of those before it (:func:`uavplan.retiming.schedule_team`'s
     prioritized planning in time), and the result is checked exactly
-    (:func:`uavplan.separation.check_team`). Where conflicts remain, a later ETA is tried
-    (:data:`ETA_STEPS`: it gives the UAVs speed slack), first on the same paths; then, ETA
-    by ETA, a UAV that cannot be timed on its path is rerouted around where the others are
-    when it passes (a timed A*) and its new path offered as a candidate. The first
-    conflict-free plan is returned, else the one with the fewest conflicting pairs (then
-    the cheapest).
+    (:func:`uavplan.separation.check_team`). Where conflicts remain, up to
+    :data:`REROUTE_PASSES` more passes follow, each keeping the reroutes of the one before
+    and timing first the UAVs that one could not place or left in conflict: a UAV that
+    cannot be timed on its path is rerouted around where the others are when it passes
+    (a timed A*, its new path offered as a candidate), and a holding one among them flies
+    its loops faster (:data:`HOLD_SLACK`). If conflicts still remain, the same is tried at
+    a later ETA (:data:`ETA_STEPS`: it gives the UAVs speed slack, but makes every holding
+    UAV fly more loops). The first conflict-free plan is returned, else the one with the
+    fewest conflicting pairs (then the cheapest). ``bounds`` may give, per target node, a
+    lower bound of each node's cost to it (the planner's), for the timed searches.
     """
-    heuristic: dict[int, np.ndarray] = {}
+    # per target: a lower bound of the cost to it, as the timed search's kernel takes it
+    heuristic = {t: np.ascontiguousarray(h, dtype=np.float64) for t, h in (bounds or {}).items()}
     before = [None] * len(cands) if before is None else list(before)
     best = None
     earliest = decide(None)
@@ -400,15 +463,17 @@ def separate_in_space_time(query: Query, cands: CandidateSets, decide: SpaceTime
     if earliest.eta_s is not None:
         span = earliest.eta_s - min(f.departure_s for f in fly(earliest))
         levels += [earliest.eta_s + step * span for step in ETA_STEPS[1:]]
-    stuck: dict[int, list[int]] = {}  # per ETA level, the UAVs timing alone could not place
-    for reroute in (False, True):
-        for level, later in enumerate(levels):
-            decision = earliest if later is None else decide(later)
-            decision = _hold_slack(decision, fly(decision))
+    index = {uid: k for k, uid in enumerate(ids)}
+    for later in levels:
+        first: list[int] = []  # the UAVs the last pass could not place: timed first next
+        slack: set[int] = set()  # the UAVs that fly their loops faster (if they hold)
+        decision = earliest if later is None else decide(later)
+        for reroute in (False, *(True,) * REROUTE_PASSES):
+            # each pass keeps the reroutes of the passes before
+            decision = _hold_slack(decision, fly(decision), sorted(slack))
             decision, flown, tables, failed = _time_team(
-                query, cands, decision, fly(decision), separation_km, before, stop, reroute,
-                heuristic, stuck.get(level, ()) if reroute else (), profiles)
-            stuck.setdefault(level, failed)
+                query, cands, decision, fly, separation_km, before, stop, reroute,
+                heuristic, first, profiles)
             motions = [sep_mod.after(b, t.motion(f.trajectory)) if t is not None else None
                        for t, f, b in zip(tables, flown, before, strict=True)]
             checked = sep_mod.check_team(motions, separation_km, ids)
@@ -419,6 +484,12 @@ def separate_in_space_time(query: Query, cands: CandidateSets, decide: SpaceTime
                 best = ((pairs, cost), Separated(decision, tables, checked, []))
             if not pairs or stop():
                 return best[1]
+            near = [index[u] for v in checked.violations for u in v.uavs]
+            again = list(dict.fromkeys(failed + near + first))
+            if again == first and set(again) <= slack:
+                break  # another pass would time them the same way
+            first = again
+            slack |= set(again)
     return best[1]
 
 
@@ -429,10 +500,11 @@ def warm_up() -> None:
 
     mesh = Mesh(2.0, 2.0, 1.0)
     track = np.array([[0.0, 0.0, 2.0], [1.0, 1.0, 2.0]])
-    grid = ST.new_grid(0.0, 0.0, 1.0, 3, 3, 8)
+    grid = ST.new_grid(0.0, 0.0, 1.0, 3, 3, 8, 0.0, 1.0, 2)
     ST.add_samples(*grid, track, 1.0)
     ST.add_area(*grid, np.ascontiguousarray(track[:, 1:]), 0.0, 1.0, 1.0)
+    ST.bucket_span(grid[1], 0.0, 1.0)
     h = S.node_cost_to_go(mesh.neighbor, mesh.cost, 8, np.zeros(mesh.n_nodes, dtype=np.bool_))
     skip = np.zeros(2, dtype=np.bool_)
     ST.timed_astar(mesh.neighbor, mesh.cost, mesh.step_km, mesh.nx, mesh.spacing_km, h, 0, -1,
-                   8, 1, 0.0, 4.0, *grid, 1.0, 0.25, skip, skip, 1.0, 100, 1.0, 1.0)
+                   8, 1, 0.0, 4.0, *grid, 1.0, 0.25, skip, skip, skip, 1.0, 100, 1.0, 1.0)

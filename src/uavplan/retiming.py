@@ -111,6 +111,10 @@ KNOT_KM = 0.25
 SAMPLE_S = 0.5
 #: What a tight timetable keeps beyond the separation (km).
 TIGHT_KM = 0.01
+#: The occupancy grid's time buckets (s), and the most list heads its cells and buckets
+#: may take (a longer mission gets longer buckets).
+BUCKET_S = 30.0
+MAX_HEADS = 1 << 24
 
 
 def _knots(trajectory: Trajectory, step_km: float) -> np.ndarray:
@@ -146,13 +150,16 @@ class Scheduler:
     timed (and of ``fixed`` motions: UAVs that do not replan).
 
     The grid covers ``extent_km`` (``(xmin, ymin, xmax, ymax)``: every path it will be asked
-    about); ``capacity`` bounds the samples it holds; ``owners`` numbers the UAVs (the fixed
-    motions are owners ``owners, owners + 1, ...``). ``ends[k]`` are UAV ``k``'s start and
-    target, for the exemptions at shared ones.
+    about) and, in buckets of :data:`BUCKET_S`, the times ``span_s``; ``capacity`` bounds
+    the samples it holds (besides ``fixed`` and ``areas``); ``owners`` numbers the UAVs (the
+    fixed motions are owners ``owners, owners + 1, ...``). ``ends[k]`` are UAV ``k``'s start
+    and target, for the exemptions at shared ones. ``areas`` are ``(points, t_from, t_to,
+    owner)``: an owner that may be near any of the points (rows ``x, y``) all that time.
     """
 
     def __init__(self, extent_km, capacity: int, owners: int, ends, separation_km: float,
-                 v_top_mps: float, fixed: Sequence[np.ndarray] = ()) -> None:
+                 v_top_mps: float, fixed: Sequence[np.ndarray] = (),
+                 span_s: tuple[float, float] = (0.0, 0.0), areas=()) -> None:
         self.sep = separation_km
         self.radius = separation_km + KNOT_KM / 2.0 + v_top_mps * SAMPLE_S / 2000.0
         tracks = [sep_mod.track(m, SAMPLE_S) for m in fixed]
@@ -162,9 +169,17 @@ class Scheduler:
             lo = np.minimum(lo, t[:, 1:3].min(axis=0) - self.radius)
             hi = np.maximum(hi, t[:, 1:3].max(axis=0) + self.radius)
         shape = np.maximum(np.ceil((hi - lo) / self.radius).astype(np.int64), 1)
+        t0, t1 = span_s
+        for t in tracks:
+            t0, t1 = min(t0, float(t[0, 0])), max(t1, float(t[-1, 0]))
+        cells = int(shape[0]) * int(shape[1])
+        nt = int(min(max(1, np.ceil((t1 - t0) / BUCKET_S)), max(1, MAX_HEADS // cells)))
+        bucket_s = max((t1 - t0) / nt, 1e-9)
+        meta = np.array([0.0, 0.0, 1.0, 1.0, 1.0, 0.0, t0, bucket_s, float(nt)])
         capacity += sum(len(t) for t in tracks) + 16
+        capacity += sum(len(pts) * ST.bucket_span(meta, a, b) for pts, a, b, _ in areas)
         self.grid = ST.new_grid(lo[0], lo[1], self.radius, int(shape[0]), int(shape[1]),
-                                int(capacity))
+                                int(capacity), t0, bucket_s, nt)
         self.owners = owners + len(fixed)
         self.ends = np.asarray(ends, dtype=float).reshape(-1, 2, 2)
         # which UAVs share a start (a target) with which
@@ -172,6 +187,8 @@ class Scheduler:
                               <= sep_mod.SHARED_TOL_KM, axis=2) for e in (0, 1)]
         for k, t in enumerate(tracks):
             ST.add_samples(*self.grid, t, float(owners + k))
+        for pts, a, b, owner in areas:
+            ST.add_area(*self.grid, np.ascontiguousarray(pts, dtype=float), a, b, float(owner))
 
     def _skip(self, k: int, xy: np.ndarray) -> np.ndarray:
         """Per knot, the owners that do not block it: those sharing UAV ``k``'s start
@@ -269,7 +286,9 @@ def schedule_team(
             for tr in trajectories]
     scheduler = Scheduler((*pts.min(axis=0), *pts.max(axis=0)),
                           sample_capacity(trajectories, departures_s, arrivals_s), n, ends,
-                          separation_km, max(speed_ranges[k][1] for k in flying), fixed)
+                          separation_km, max(speed_ranges[k][1] for k in flying), fixed,
+                          (min(departures_s[k] for k in flying),
+                           max(arrivals_s[k] for k in flying)))
     failed = []
     for k in slack_order(trajectories, departures_s, arrivals_s, speed_ranges):
         table = None if stop() else scheduler.timetable(k, trajectories[k], departures_s[k],

@@ -56,6 +56,12 @@ def segment_threat_cost(
     """
     length, xs, ys = _samples(p, q)
     total = np.zeros(len(length))
+    if not len(length):
+        return total
+    x0, x1, y0, y1 = xs.min(), xs.max(), ys.min(), ys.max()
     for t in threats:
+        r = t.radius_km
+        if t.x_km + r < x0 or t.x_km - r > x1 or t.y_km + r < y0 or t.y_km - r > y1:
+            continue  # no sample inside it: it adds nothing
         total += t.grade * threat_density(xs, ys, t).sum(axis=1)
     return length * total

@@ -127,7 +127,8 @@ def uniform(key, k):
 # The kernels take their arrays and scalars in tuples, one per role:
 #   graph     = (neighbor, cost, nx, spacing_km)           the mesh
 #   team      = (starts, heads, targets, turn)             the query: per colony, and the turn rule
-#   steer     = (heuristic, ctg, ctg_slot, eps, alpha, beta)  how an ant weighs a move (Eq. 11)
+#   steer     = (heuristic, ctg, ctg_slot, eps, alpha, beta, coupled)  how an ant weighs a move
+#                                                   (Eq. 11; Eq. 10 when coupled)
 #   pheromone = (tau_e, tau_p, point_total, floor, summed) edge and point pheromone, the
 #                                                          point pheromone summed over colonies,
 #                                                          and the tiles at the floor (below)
@@ -148,12 +149,13 @@ def _walk_ant(c, a, graph, team, steer, pheromone, seed, seen, stamp, walks, w, 
     walked) and ``costs[c, a]`` (path cost, ``inf`` for a dead ant: one with no allowed
     move or out of steps). Eq. 10's coupling divides by ``point_total[u] - tau_p[c, u]``,
     the other colonies' point pheromone on ``u`` (``point_total`` is the sum over all
-    colonies, taken before the iteration). ``seen`` is its lane's row of visit stamps,
+    colonies, taken before the iteration), when ``coupled`` (``steer[6]``) and the team has
+    more than one colony. ``seen`` is its lane's row of visit stamps,
     ``w``, ``opt``, ``val`` scratch arrays of 8.
     """
     neighbor, cost, nx, spacing = graph
     starts, heads, targets, turn = team
-    heuristic, ctg, ctg_slot, eps, alpha, beta = steer
+    heuristic, ctg, ctg_slot, eps, alpha, beta, coupling = steer
     tau_e, tau_p, point_total = pheromone[0], pheromone[1], pheromone[2]
     paths, lens, costs = walks[1], walks[2], walks[3]
     n_uav = starts.shape[0]
@@ -161,7 +163,7 @@ def _walk_ant(c, a, graph, team, steer, pheromone, seed, seen, stamp, walks, w, 
     target = targets[c]
     hd = heads[c]
     max_steps = paths.shape[2] - 1
-    coupled = n_uav > 1
+    coupled = coupling and n_uav > 1
     key = ant_key(seed, c, a)
     tx = (target % nx) * spacing
     ty = (target // nx) * spacing

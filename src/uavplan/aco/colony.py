@@ -82,6 +82,9 @@ class AntColonies:
         ``"below-mean"`` (the paper's rule 1), ``"iteration-best"`` or ``"global-best"``.
     max_min
         ``False`` gives the classic Ant System: every living ant deposits, no bounds.
+    coupling
+        Whether the colonies see each other's point pheromone (Eq. 10); ``False``: each
+        colony walks as if alone.
     explore
         Cost-to-go heuristic only: ``eta = 1 / (regret + explore * c0)`` where ``regret`` is
         how much more the best path through a move costs than the best path from the node,
@@ -103,6 +106,7 @@ class AntColonies:
         deposit: str = "below-mean",
         max_min: bool = True,
         explore: float = 0.2,
+        coupling: bool = True,
     ) -> None:
         self.ants = ants
         self.iterations = iterations
@@ -117,12 +121,14 @@ class AntColonies:
         self.deposit = deposit
         self.max_min = max_min
         self.explore = explore
+        self.coupling = coupling
         self.tau_edge_: np.ndarray | None = None
         self.tau_point_: np.ndarray | None = None
         self.ids_: tuple | None = None
 
     @classmethod
-    def from_planner(cls, planner, max_min: bool = True) -> AntColonies:
+    def from_planner(cls, planner, max_min: bool = True,
+                     coupling: bool = True) -> AntColonies:
         """Colonies set up from a scenario's ``planner`` block."""
         return cls(
             ants=planner.ants,
@@ -137,6 +143,7 @@ class AntColonies:
             heuristic=planner.heuristic,
             deposit=planner.deposit,
             max_min=max_min,
+            coupling=coupling,
         )
 
     @property
@@ -187,8 +194,11 @@ class AntColonies:
         """The :class:`~uavplan.planners.Planner` protocol: :meth:`solve` the query, each
         colony warm-started from the pheromone its UAV (by id) had after the last plan."""
         starts, targets = query.starts, query.targets
+        ctg = slot = None
+        if self.heuristic == "cost-to-go":
+            ctg, slot = cost_to_go_tables(query.mesh, targets)
         results, timed_out = self.solve(query.mesh, starts, query.headings, targets,
-                                        query.turn, rng, stop=stop, ids=query.ids)
+                                        query.turn, rng, ctg, slot, stop=stop, ids=query.ids)
         # start == target after snapping: nothing to search
         paths = tuple((np.array([s]),) if s == t else tuple(r.candidates)
                       for s, t, r in zip(starts, targets, results, strict=True))
@@ -197,6 +207,8 @@ class AntColonies:
             paths=paths,
             convergence=tuple(tuple(r.convergence) for r in results),
             dead_ants=tuple(r.dead_ants for r in results),
+            bounds={} if ctg is None else {int(t): ctg[slot[c], :, 0]
+                                           for c, t in enumerate(targets)},
         )
 
     def solve(
@@ -261,7 +273,7 @@ class AntColonies:
         rule = _RULES[self.deposit] if self.max_min else K.RULE_ALL
         graph = (mesh.neighbor, mesh.cost, mesh.nx, mesh.spacing_km)
         team = (starts, heads, targets, turn)
-        steer = (heur, ctg, ctg_slot, eps, self.alpha, self.beta)
+        steer = (heur, ctg, ctg_slot, eps, self.alpha, self.beta, self.coupling)
         pheromone = K.pheromone_state(te, tp, mesh.nx, self._floor(tp, mesh))
         rules = (self.rho, self.q, self.tau_min, self.tau_max, rule, self.max_min)
         seeds = rng.integers(0, 2**64, size=self.iterations, dtype=np.uint64)
