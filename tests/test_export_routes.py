@@ -602,3 +602,26 @@ def test_fuzzed_files_are_exported_in_every_format_and_plan_or_refused(kind, dat
             export.export_files(mutated, fmt, "out", plan=plan)
         except ScenarioError as e:
             assert "\n" not in str(e)
+
+
+def test_a_speed_profile_is_one_speed_change_per_stretch_at_its_waypoint(tmp_path):
+    """A space-time plan's speed changes are waypoint-level events: each stretch of its
+    ``speed_profile`` is one DO_CHANGE_SPEED, issued at the waypoint where it begins."""
+    from uavplan.generate import crossing_scenario
+
+    sc = crossing_scenario(3)
+    data = plan_team(sc).to_dict()
+    profiled = {u["id"]: u for u in data["uavs"] if u["speed_profile"]}
+    assert profiled, "the case needs a UAV that changes speed"
+    for uid, items in _wpl(tmp_path, data, "final").items():
+        u = next(v for v in data["uavs"] if v["id"] == uid)
+        stretches = u["speed_profile"] or [{"speed_mps": u["speed_mps"],
+                                            "at_km": u["waypoints_km"][0]}]
+        changes = [k for k, w in enumerate(items)
+                   if w.command == export.MAV_CMD_DO_CHANGE_SPEED]
+        assert [items[k].param2 for k in changes] == pytest.approx(
+            [s["speed_mps"] for s in stretches], abs=1e-6)  # as the file writes them
+        for k, s in zip(changes, stretches, strict=True):
+            before = items[k - 1]  # the waypoint the stretch starts at
+            assert before.command == export.MAV_CMD_NAV_WAYPOINT
+            assert _km(before.x, before.y, sc.origin)[0] == pytest.approx(s["at_km"], abs=1e-6)
