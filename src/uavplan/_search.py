@@ -13,6 +13,7 @@ largest heading change in 45-degree steps. Each kernel has a slow twin in
 
 from __future__ import annotations
 
+import os
 from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
 
@@ -26,14 +27,23 @@ __all__ = ["cost_to_go", "node_cost_to_go", "can_reach", "astar_path", "simple_b
            "on_threads"]
 
 
+_POOLS: dict[tuple[int, int], ThreadPoolExecutor] = {}
+
+
 def on_threads(search: Callable, jobs: Sequence) -> list:
     """``[search(job) for job in jobs]``, on as many threads as numba uses (the searches'
-    kernels release the GIL); the results do not depend on the thread count."""
+    kernels release the GIL); the results do not depend on the thread count.
+
+    The threads are kept for the next call (starting them cost a replan about 1.5 ms),
+    one pool per thread count and process (a forked child starts its own)."""
     n = min(len(jobs), numba.get_num_threads())
     if n <= 1:
         return [search(job) for job in jobs]
-    with ThreadPoolExecutor(n) as pool:
-        return list(pool.map(search, jobs))
+    key = (os.getpid(), n)
+    pool = _POOLS.get(key)
+    if pool is None:
+        pool = _POOLS.setdefault(key, ThreadPoolExecutor(n, thread_name_prefix="uavplan"))
+    return list(pool.map(search, jobs))
 
 
 @njit(cache=True)
