@@ -173,7 +173,7 @@ def team_cost(plan, mesh) -> float:
 
 
 def eq3_cost(plan) -> float:
-    """Sum over UAVs of the chosen path's reported cost (SPEC §2, Eq. 3)."""
+    """Sum over UAVs of the chosen path's reported cost (model §2, Eq. 3)."""
     return float(sum(u.chosen.cost for u in plan.uavs))
 
 

@@ -17,7 +17,7 @@ import numpy as np
 
 from uavplan.coordination import intersect  # tested on its own; the search is the twin
 
-#: Move directions, counter-clockwise from east in 45-degree steps (SPEC §1).
+#: Move directions, counter-clockwise from east in 45-degree steps (model §1).
 STEPS = [(1, 0), (1, 1), (0, 1), (-1, 1), (-1, 0), (-1, -1), (0, -1), (1, -1)]
 
 HEUR_PAPER, HEUR_COST_TO_GO = 0, 1
@@ -25,7 +25,7 @@ RULE_BELOW_MEAN, RULE_ITERATION_BEST, RULE_GLOBAL_BEST, RULE_ALL = 0, 1, 2, 3
 
 
 def edge_cost(p, q, threats, threat_weight):
-    """Eqs. 2-3 for the straight segment ``p -> q`` (km), written out from SPEC §2.
+    """Eqs. 2-3 for the straight segment ``p -> q`` (km), written out from model §2.
 
     ``threats`` are ``((x, y), radius, grade)``. Returns ``(J, J_threat, samples inside)``.
     """
@@ -323,7 +323,7 @@ def brute_force_optimum(neighbor, cost, start, head, target, turn, blocked=None)
 
 
 def shared_nodes(a, b) -> int:
-    """Nodes two paths share, a common start or a common target excepted (SPEC §4)."""
+    """Nodes two paths share, a common start or a common target excepted (model §4)."""
     common = set(int(x) for x in a) & set(int(x) for x in b)
     if a[0] == b[0]:
         common.discard(int(a[0]))
@@ -341,7 +341,7 @@ def path_cost(cost, nodes, nx) -> float:
 
 
 def check_path(neighbor, nx, nodes, start, target, turn, head=-1):
-    """Raise ``AssertionError`` unless ``nodes`` is a flyable path (SPEC §1).
+    """Raise ``AssertionError`` unless ``nodes`` is a flyable path (model §1).
 
     Flyable: from ``start`` to ``target`` by 8-connected moves inside the region, each
     heading change (the first one from ``head``, if any) at most ``turn`` 45-degree
@@ -495,7 +495,7 @@ def decider_search(reach, base_cost, hold_cost, table, t0, earliest: bool, seeds
     return best[2], best[1], best[0][1]
 
 
-# -- the smoother (SPEC §5): the same arithmetic in whole-array numpy, bit for bit -----------
+# -- the smoother (model §5): the same arithmetic in whole-array numpy, bit for bit -----------
 
 LINE, ARC = 0, 1
 
@@ -508,7 +508,7 @@ def _cumulative(pieces: np.ndarray) -> np.ndarray:
 
 
 def merge_collinear(points) -> np.ndarray:
-    """Drop repeated points and the interior points of straight runs (SPEC §5)."""
+    """Drop repeated points and the interior points of straight runs (model §5)."""
     pts = np.asarray(points, dtype=float).reshape(-1, 2)
     keep = np.concatenate([[True], np.any(np.abs(np.diff(pts, axis=0)) > 1e-12, axis=1)])
     pts = pts[keep]

@@ -1,4 +1,4 @@
-"""The coordination decider (SPEC §4) on hand-made candidates and intervals."""
+"""The coordination decider (model §4) on hand-made candidates and intervals."""
 
 from __future__ import annotations
 

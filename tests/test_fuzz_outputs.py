@@ -144,7 +144,7 @@ def test_found_a_tiny_speed_is_refused_by_the_csv_export(files):
 
 @pytest.mark.parametrize("factor", [0.5, 2.0])
 def test_a_planned_speed_outside_the_uavs_range_is_refused(files, factor):
-    """A plan may only give a UAV a speed it can fly (SPEC §5), in a result or a mission."""
+    """A plan may only give a UAV a speed it can fly (model §5), in a result or a mission."""
     for kind, where in (("result", "uavs[0]"), ("mission", "plans[0].uavs[0]")):
         data = json.loads(json.dumps(files[kind]))
         plan = data["plans"][0] if kind == "mission" else data

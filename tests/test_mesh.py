@@ -1,4 +1,4 @@
-"""The mesh (SPEC §1) and its edge costs (SPEC §2, Eqs. 2-3), checked by hand."""
+"""The mesh (model §1) and its edge costs (model §2, Eqs. 2-3), checked by hand."""
 
 from __future__ import annotations
 

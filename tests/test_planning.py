@@ -84,7 +84,7 @@ def test_paper_plan(paper, paper_mesh):
 
 
 def test_costs_are_those_of_the_waypoints():
-    """SPEC §2 of the waypoints, exact (off-node) start and target included."""
+    """model §2 of the waypoints, exact (off-node) start and target included."""
     threats = [((5.0, 5.0), 2.5, 2.0)]
     sc = scenario_from([((0.3, 0.8), (9.6, 9.2))], threats, width_km=10, height_km=10)
     plan = plan_team(small(sc))

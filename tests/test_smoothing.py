@@ -1,4 +1,4 @@
-"""The trajectory smoother (SPEC §5): corner arcs, radii, lengths."""
+"""The trajectory smoother (model §5): corner arcs, radii, lengths."""
 
 from __future__ import annotations
 

@@ -35,7 +35,7 @@ def make_candidate(
     shortcuts: bool = False,
     keep_first_leg: bool = False,
 ) -> Candidate:
-    """Waypoints (prefix and exact target kept), length, cost (SPEC §2) and flight.
+    """Waypoints (prefix and exact target kept), length, cost (model §2) and flight.
 
     ``turn`` is the UAV's :class:`~uavplan.flight.TurnLimit`: the candidate's flight is
     then its waypoints, shortcut with ``shortcuts`` (the first leg kept with

@@ -1,4 +1,4 @@
-"""Coordination decider (SPEC §4): arrival windows, the team ETA, speeds and deconfliction.
+"""Coordination decider (model §4): arrival windows, the team ETA, speeds and deconfliction.
 
 Times are seconds on the mission clock. A candidate of flown length ``L`` (km) of a UAV
 that can start it at ``offset_s`` with speeds ``[vmin, vmax]`` (m/s) can arrive at any

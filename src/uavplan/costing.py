@@ -1,4 +1,4 @@
-"""Costing a path (SPEC §2): Eq. 3 and the planners' keep-out term, one rule each.
+"""Costing a path (model §2): Eq. 3 and the planners' keep-out term, one rule each.
 
 The mesh's edge costs, a candidate's cost and the costs in result files all come from
 these two functions, so the rule is written once.

@@ -1,4 +1,4 @@
-"""The 2-D mesh (SPEC §1): nodes, the 8-connected move table, the turning rule and edge costs."""
+"""The 2-D mesh (model §1): nodes, the 8-connected move table, the turning rule and edge costs."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Mission simulation (SPEC §6): flight, sensing, pop-up threats and coordinated replanning.
+"""Mission simulation (model §6): flight, sensing, pop-up threats and coordinated replanning.
 
 The mission clock advances in steps of ``dt_s``; tracks are recorded at every step.
 Events (a threat update, a detection) happen at their exact times inside a step: a

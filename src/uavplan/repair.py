@@ -1,8 +1,13 @@
-"""Conflict repair: when the decider's choice still shares mesh nodes between UAVs, offer
-it candidates that do not.
+"""Conflict repair, for either deconfliction rule (model §4.2, §4.3).
 
-The repair takes the UAVs' candidates and adds more (:meth:`CandidateSets.offer`); the
-decider, which it asks again after each round, chooses among all of them. In order:
+*Space-time* (:func:`separate_in_space_time`): the decider's choice is timed UAV after
+UAV, rerouted in time where timing alone cannot separate it, and tried at later ETAs, until
+every pair keeps the separation at every instant.
+
+*Nodes* (:func:`repair_conflicts`): when the decider's choice still shares mesh nodes
+between UAVs, the repair offers it candidates that do not. It takes the UAVs' candidates
+and adds more (:meth:`CandidateSets.offer`); the decider, which it asks again after each
+round, chooses among all of them. In order:
 
 1. a UAV whose planner found no path gets its exact optimum as a stand-in;
 2. up to three rounds of rerouting: in priority order (longest trip first), each UAV

@@ -1,4 +1,4 @@
-"""Result objects (SPEC §9) with a status, and their JSON form."""
+"""Result objects (model §9) with a status, and their JSON form."""
 
 from __future__ import annotations
 
@@ -226,7 +226,7 @@ class TeamPlan:
         return next(u for u in self.uavs if u.id == uav_id)
 
     def to_dict(self, include_scenario: bool = True) -> dict:
-        """SPEC §9's JSON form (``scenario_data`` holds the whole scenario if asked)."""
+        """model §9's JSON form (``scenario_data`` holds the whole scenario if asked)."""
         extra = {"scenario_data": self.scenario_data} if include_scenario else {}
         return json_ready({
             "format": RESULT_FORMAT,
@@ -255,7 +255,7 @@ class TeamPlan:
 
 @dataclass(frozen=True)
 class Event:
-    """One line of the mission timeline (SPEC §10)."""
+    """One line of the mission timeline (model §10)."""
 
     t_s: float
     kind: EventKind
@@ -398,7 +398,7 @@ class Mission:
         return self.flight(uav_id).position(t_s)
 
     def to_dict(self) -> dict:
-        """SPEC §10's JSON form."""
+        """model §10's JSON form."""
         plans = []
         for k, (t, cause, plan) in enumerate(self.plans):
             d = plan.to_dict(include_scenario=False)

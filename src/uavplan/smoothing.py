@@ -1,4 +1,4 @@
-"""Trajectory smoother (SPEC §5): shortcut mesh steps, merge collinear steps, fillet corners
+"""Trajectory smoother (model §5): shortcut mesh steps, merge collinear steps, fillet corners
 with circular arcs.
 
 A :class:`Trajectory` is a chain of straight lines and circular arcs, parametrised by
@@ -260,7 +260,7 @@ def smooth_path(
     hold_radius_km: float = 0.0,
     hold_clockwise: bool = False,
 ) -> Trajectory:
-    """Fillet every corner of a polyline with an arc tangent to both segments (SPEC §5).
+    """Fillet every corner of a polyline with an arc tangent to both segments (model §5).
 
     Each corner gets radius ``min_radius_km`` where its two segments have room for the
     tangent points; where they do not, the segments are shared between neighbouring

@@ -1,4 +1,4 @@
-"""Threat cost of straight segments (SPEC §2, Eq. 2), vectorised in numpy."""
+"""Threat cost of straight segments (model §2, Eq. 2), vectorised in numpy."""
 
 from __future__ import annotations
 

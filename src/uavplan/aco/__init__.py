@@ -1,4 +1,4 @@
-"""Max-Min adaptive ant colony optimisation (SPEC §3)."""
+"""Max-Min adaptive ant colony optimisation (model §3)."""
 
 from .colony import AntColonies, ColonyResult
 

@@ -1,4 +1,4 @@
-"""Max-Min adaptive ACO (SPEC §3): one colony per UAV, coupled through point pheromone."""
+"""Max-Min adaptive ACO (model §3): one colony per UAV, coupled through point pheromone."""
 
 from __future__ import annotations
 
@@ -75,7 +75,7 @@ class AntColonies:
     Parameters
     ----------
     ants, iterations, alpha, beta, rho, q, tau_min, tau_max, candidates
-        SPEC §3 (the paper's §4 defaults).
+        model §3 (the paper's §4 defaults).
     heuristic
         ``"paper"`` (Eq. 9) or ``"cost-to-go"``.
     deposit
