@@ -62,8 +62,8 @@ TIME_GROWTH_MAX = 0.20
 
 
 def small_fixed_wing(scenario):
-    """A scenario scaled to the small fixed-wing class: positions, radii, the mesh spacing
-    and the sensor range x 0.1; speeds 18-30 m/s; 30 degrees of bank."""
+    """A scenario scaled to the small fixed-wing class: positions, radii, the mesh spacing,
+    the sensor range and the separation x 0.1; speeds 18-30 m/s; 30 degrees of bank."""
     d = scenario.model_dump(mode="json")
     k = SMALL_SCALE
     for key in ("width_km", "height_km", "spacing_km"):
@@ -81,6 +81,7 @@ def small_fixed_wing(scenario):
         u["max_bank_deg"] = SMALL_BANK_DEG
         u.pop("min_turn_radius_km", None)
     d["simulation"]["sensor_range_km"] *= k
+    d["planner"]["separation_km"] *= k
     return parse_scenario(d, f"{scenario.name}-small")
 
 

@@ -137,9 +137,11 @@ class CandidateSets:
     def offer(self, i: int, nodes, shortcuts: bool | None = None) -> tuple[int, bool]:
         """Add the path ``nodes`` to UAV ``i``'s candidates unless it is there; its index
         and whether it is new. ``shortcuts=False`` flies it as it is (a detour around other
-        UAVs that shortcuts could straighten back into them)."""
+        UAVs that shortcuts could straighten back into them), ``True`` shortcut; a
+        candidate of the same nodes flown the other way is then another candidate."""
         for k, c in enumerate(self.sets[i]):
-            if np.array_equal(nodes, c.nodes):
+            if np.array_equal(nodes, c.nodes) and (
+                    shortcuts is None or (c.flown_planning_cost is not None) == shortcuts):
                 return k, False
         self.sets[i].append(self._make(i, nodes, shortcuts))
         return len(self.sets[i]) - 1, True

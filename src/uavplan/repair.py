@@ -389,8 +389,10 @@ def _time_team(query, cands, decision, fly, separation_km, before, stop, reroute
         if table is None and reroute and not stop():
             path = _timed_reroute(query, k, f, scheduler, separation_km, heuristic,
                                   hold_km[k])
-            if len(path):
-                a, _ = cands.offer(k, path, shortcuts=False)
+            # shortcut first (fewer turns, ones a bank-limited UAV can fly), else as found
+            ways = (True, False) if cands.shortcuts else (False,)
+            for shortcut in ways if len(path) else ():
+                a, _ = cands.offer(k, path, shortcuts=shortcut)
                 flight = cands[k][a].flight
                 lo, hi = flight.window_s()
                 flight_s = arrs[k] - deps[k]
@@ -401,19 +403,20 @@ def _time_team(query, cands, decision, fly, separation_km, before, stop, reroute
                     timing = flight.hold_at(f.timing.speed_mps, flight_s)
                 elif lo <= flight_s <= hi:
                     timing = flight.speed_for(flight_s)
-                if timing is not None:
-                    tried = replace(decision, choice=[*choice[:k], a, *choice[k + 1:]],
-                                    timing=[*timings[:k], timing, *timings[k + 1:]])
-                    new = fly(tried)[k]
-                    was = hold_km[k]
-                    hold_km[k] = (2.0 * np.pi * timing.hold_radius_km * timing.hold_loops
-                                  if timing.hold_loops else 0.0)
-                    table = timetable(k, new.trajectory, timing, flight)
-                    if table is not None:
-                        choice[k], timings[k], flown[k] = a, timing, new
-                        loops_changed[k] = bool(was)
-                    else:
-                        hold_km[k] = was
+                if timing is None:
+                    continue
+                tried = replace(decision, choice=[*choice[:k], a, *choice[k + 1:]],
+                                timing=[*timings[:k], timing, *timings[k + 1:]])
+                new = fly(tried)[k]
+                was = hold_km[k]
+                hold_km[k] = (2.0 * np.pi * timing.hold_radius_km * timing.hold_loops
+                              if timing.hold_loops else 0.0)
+                table = timetable(k, new.trajectory, timing, flight)
+                if table is not None:
+                    choice[k], timings[k], flown[k] = a, timing, new
+                    loops_changed[k] = bool(was)
+                    break
+                hold_km[k] = was
         if table is None:
             failed.append(k)
             table = retiming.Timetable.constant(flown[k].trajectory.length_km, deps[k],
