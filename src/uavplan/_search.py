@@ -306,7 +306,8 @@ def simple_bnb(neighbor, cost, ctg, start, head, target, turn, blocked, budget):
         if u == target:
             best = gu
             best_path = np.empty(depth + 2, dtype=np.int64)
-            best_path[: depth + 1] = path[: depth + 1]
+            for q in range(depth + 1):  # (a slice copy costs seconds of compiling)
+                best_path[q] = path[q]
             best_path[depth + 1] = u
             continue
         depth += 1

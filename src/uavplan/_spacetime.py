@@ -24,6 +24,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from ._arrays import grown_rows
 from ._search import _heap_pop, _heap_push
 from .mesh import allowed_turn
 
@@ -129,17 +130,40 @@ def _blocked_times(head, meta, samples, nxt, px, py, radius, half, skip, t_lo, t
                     dy = samples[k, 3] - py
                     if dx * dx + dy * dy < r2 and not skip[int(samples[k, 4])]:
                         if m == out.shape[0]:
-                            grown = np.empty((2 * m, 2))
-                            grown[:m] = out
-                            out = grown
+                            out = grown_rows(out, m)
                         out[m, 0] = samples[k, 0] - half
                         out[m, 1] = samples[k, 1] + half
                         m += 1
                     k = nxt[k]
-    if m > 1:
-        order = np.argsort(out[:m, 0])
-        out[:m] = out[:m][order]
+    _sort_spans(out, m)
     return out, m
+
+
+@njit(cache=True)
+def _sort_spans(out, m):
+    """Sort rows ``0 .. m - 1`` of ``out`` by their first column, in place: a heapsort
+    (numba's ``argsort`` costs seconds of compiling for what this does)."""
+    for root in range(m // 2 - 1, -1, -1):
+        _sift(out, root, m)
+    for end in range(m - 1, 0, -1):
+        out[0, 0], out[end, 0] = out[end, 0], out[0, 0]
+        out[0, 1], out[end, 1] = out[end, 1], out[0, 1]
+        _sift(out, 0, end)
+
+
+@njit(cache=True)
+def _sift(out, root, end):
+    while True:
+        child = 2 * root + 1
+        if child >= end:
+            return
+        if child + 1 < end and out[child + 1, 0] > out[child, 0]:
+            child += 1
+        if out[root, 0] >= out[child, 0]:
+            return
+        out[root, 0], out[child, 0] = out[child, 0], out[root, 0]
+        out[root, 1], out[child, 1] = out[child, 1], out[root, 1]
+        root = child
 
 
 @njit(cache=True)

@@ -355,8 +355,10 @@ def _branch_and_bound(first, reach, n_reach, order, conf, direct, cost, length_k
                                           length_km, speeds, offset_s, loop_km, fuel_weight)
                     _key(mode, conflict_cost, bad_at[n], conf_at[n], t_lo, total, key)
                     if _less(key, best_key):
-                        best_key[:] = key
-                        best_choice[:] = stack
+                        for q in range(key.shape[0]):  # (slice copies compile slowly)
+                            best_key[q] = key[q]
+                        for q in range(n):
+                            best_choice[q] = stack[q]
                         best_t = t_lo
                 else:
                     expand = True

@@ -88,6 +88,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
+from ._arrays import grown, grown_rows
 from .smoothing import Trajectory
 
 __all__ = ["Leg", "Approach", "Violation", "Separation", "motion", "mission_motion",
@@ -432,9 +433,7 @@ def _interval_min(ka, i, kb, j, a, b, best_d, best_t, stack):
 @njit(cache=True)
 def _push(buf, n, value):
     if n == buf.shape[0]:
-        grown = np.empty(2 * buf.shape[0])
-        grown[:n] = buf
-        buf = grown
+        buf = grown(buf, n)
     buf[n] = value
     return buf, n + 1
 
@@ -507,9 +506,7 @@ def _scan_min(ka, kb, ta, tb, best_d, best_t, stack):
 @njit(cache=True)
 def _close(out, n, t_from, t_to, d, t):
     if n == out.shape[0]:
-        grown = np.empty((2 * out.shape[0], 4))
-        grown[:n] = out
-        out = grown
+        out = grown_rows(out, n)
     out[n, 0], out[n, 1], out[n, 2], out[n, 3] = t_from, t_to, d, t
     return out, n + 1
 
@@ -712,11 +709,10 @@ def _team_scan(kin, off, lo, hi, t0, dt, boxes, grid, level, find_min):
                     segs, ns = _scan_violations(ka, kb, ta, tb, level, segs, 0, stack, roots)
                     for s in range(ns):
                         if n_found == found.shape[0]:
-                            grown = np.empty((2 * n_found, 6))
-                            grown[:n_found] = found
-                            found = grown
+                            found = grown_rows(found, n_found)
                         found[n_found, 0], found[n_found, 1] = u, v
-                        found[n_found, 2:] = segs[s]
+                        for c in range(4):
+                            found[n_found, 2 + c] = segs[s, c]
                         n_found += 1
     if find_min:
         return best.reshape(1, 4)

@@ -152,19 +152,20 @@ def _from_pieces(pieces) -> Trajectory:
 
 @njit(cache=True)
 def _merged(points):
-    """:func:`merge_collinear` of a float ``(n, 2)`` array."""
+    """:func:`merge_collinear` of a float ``(n, 2)`` array (rows copied by element: a row
+    assignment costs seconds of compiling)."""
     n = points.shape[0]
     pts = np.empty((n, 2))
     m = 0
     for i in range(n):
         if (i == 0 or abs(points[i, 0] - points[i - 1, 0]) > 1e-12
                 or abs(points[i, 1] - points[i - 1, 1]) > 1e-12):
-            pts[m] = points[i]
+            pts[m, 0], pts[m, 1] = points[i, 0], points[i, 1]
             m += 1
     if m <= 2:
         return pts[:m]
     out = np.empty((m, 2))
-    out[0] = pts[0]
+    out[0, 0], out[0, 1] = pts[0, 0], pts[0, 1]
     k = 1
     for i in range(1, m - 1):
         v0x, v0y = pts[i, 0] - pts[i - 1, 0], pts[i, 1] - pts[i - 1, 1]
@@ -172,9 +173,9 @@ def _merged(points):
         cross = v0x * v1y - v0y * v1x
         dot = v0x * v1x + v0y * v1y
         if not (abs(cross) <= 1e-9 * (np.hypot(v0x, v0y) * np.hypot(v1x, v1y)) and dot > 0):
-            out[k] = pts[i]
+            out[k, 0], out[k, 1] = pts[i, 0], pts[i, 1]
             k += 1
-    out[k] = pts[m - 1]
+    out[k, 0], out[k, 1] = pts[m - 1, 0], pts[m - 1, 1]
     return out[: k + 1]
 
 
