@@ -143,27 +143,25 @@ def _blocked_times(head, meta, samples, nxt, px, py, radius, half, skip, t_lo, t
 def _sort_spans(out, m):
     """Sort rows ``0 .. m - 1`` of ``out`` by their first column, in place: a heapsort
     (numba's ``argsort`` costs seconds of compiling for what this does)."""
-    for root in range(m // 2 - 1, -1, -1):
-        _sift(out, root, m)
-    for end in range(m - 1, 0, -1):
-        out[0, 0], out[end, 0] = out[end, 0], out[0, 0]
-        out[0, 1], out[end, 1] = out[end, 1], out[0, 1]
-        _sift(out, 0, end)
-
-
-@njit(cache=True)
-def _sift(out, root, end):
-    while True:
-        child = 2 * root + 1
-        if child >= end:
-            return
-        if child + 1 < end and out[child + 1, 0] > out[child, 0]:
-            child += 1
-        if out[root, 0] >= out[child, 0]:
-            return
-        out[root, 0], out[child, 0] = out[child, 0], out[root, 0]
-        out[root, 1], out[child, 1] = out[child, 1], out[root, 1]
-        root = child
+    for step in range(m // 2 + m - 1):
+        if step < m // 2:  # heapify: sift each parent down
+            root, end = m // 2 - 1 - step, m
+        else:  # move the largest behind the heap, sift the new root down
+            end = m - 1 - (step - m // 2)
+            out[0, 0], out[end, 0] = out[end, 0], out[0, 0]
+            out[0, 1], out[end, 1] = out[end, 1], out[0, 1]
+            root = 0
+        while True:
+            child = 2 * root + 1
+            if child >= end:
+                break
+            if child + 1 < end and out[child + 1, 0] > out[child, 0]:
+                child += 1
+            if out[root, 0] >= out[child, 0]:
+                break
+            out[root, 0], out[child, 0] = out[child, 0], out[root, 0]
+            out[root, 1], out[child, 1] = out[child, 1], out[root, 1]
+            root = child
 
 
 @njit(cache=True)
