@@ -397,11 +397,9 @@ def _time_team(query, cands, decision, fly, separation_km, before, stop, reroute
                 lo, hi = flight.window_s()
                 flight_s = arrs[k] - deps[k]
                 timing = None
-                if a == choice[k]:
-                    pass
-                elif hold_km[k]:
+                if a != choice[k] and hold_km[k]:
                     timing = flight.hold_at(f.timing.speed_mps, flight_s)
-                elif lo <= flight_s <= hi:
+                elif a != choice[k] and lo <= flight_s <= hi:
                     timing = flight.speed_for(flight_s)
                 if timing is None:
                     continue
