@@ -291,6 +291,26 @@ def _deposit_amounts(costs, cand_costs, q, rule):
 
 
 @njit(cache=True)
+def _deposit(c, lo, hi, te, tp, paths, lens, amounts, cand_paths, cand_lens, nx):
+    """Colony ``c``'s deposits (the ``amounts`` of :func:`_deposit_amounts`: each ant's,
+    then its best candidate's) on its nodes ``lo .. hi - 1``, whose pheromone ``tp`` and
+    edge pheromone ``te`` (8 per node) start at node ``lo``."""
+    n_ant = paths.shape[1]
+    for a in range(n_ant + 1):
+        if amounts[c, a] == 0.0:
+            continue
+        amt = np.float32(amounts[c, a])
+        path = paths[c, a] if a < n_ant else cand_paths[c, 0]
+        n = lens[c, a] if a < n_ant else cand_lens[c, 0]
+        for k in range(n):
+            u = path[k]
+            if lo <= u < hi:
+                tp[u - lo] += amt
+                if k + 1 < n:
+                    te[8 * (u - lo) + step_dir(u, path[k + 1], nx)] += amt
+
+
+@njit(cache=True)
 def _update_run(s, e, tau_e, tau_p, paths, lens, amounts, cand_paths, cand_lens, nx, keep,
                 tau_min, tau_max, clamp):
     """The pheromone update of (colony, node) pairs ``s .. e - 1``, colony by colony
@@ -298,7 +318,6 @@ def _update_run(s, e, tau_e, tau_p, paths, lens, amounts, cand_paths, cand_lens,
     :func:`_deposit_amounts`, clamp. Each value gets the same operations in the same order
     as when a whole colony is updated at once."""
     n_nodes = tau_p.shape[1]
-    n_ant = paths.shape[1]
     tmin = np.float32(tau_min)
     tmax = np.float32(tau_max)
     for c in range(s // n_nodes, (e + n_nodes - 1) // n_nodes):
@@ -308,18 +327,7 @@ def _update_run(s, e, tau_e, tau_p, paths, lens, amounts, cand_paths, cand_lens,
         tp = tau_p[c, lo:hi]
         te *= keep
         tp *= keep
-        for a in range(n_ant + 1):
-            if amounts[c, a] == 0.0:
-                continue
-            amt = np.float32(amounts[c, a])
-            path = paths[c, a] if a < n_ant else cand_paths[c, 0]
-            n = lens[c, a] if a < n_ant else cand_lens[c, 0]
-            for k in range(n):
-                u = path[k]
-                if lo <= u < hi:
-                    tp[u - lo] += amt
-                    if k + 1 < n:
-                        te[8 * (u - lo) + step_dir(u, path[k + 1], nx)] += amt
+        _deposit(c, lo, hi, te, tp, paths, lens, amounts, cand_paths, cand_lens, nx)
         if clamp:
             for i in range(te.shape[0]):
                 te[i] = min(max(te[i], tmin), tmax)
@@ -385,17 +393,7 @@ def _update_colony(c, tau_e, tau_p, paths, lens, amounts, cand_paths, cand_lens,
                 for d in range(8):
                     te[8 * u + d] *= keep
                 tp[u] *= keep
-    for a in range(n_ant + 1):
-        if amounts[c, a] == 0.0:
-            continue
-        amt = np.float32(amounts[c, a])
-        path = paths[c, a] if a < n_ant else cand_paths[c, 0]
-        n = lens[c, a] if a < n_ant else cand_lens[c, 0]
-        for k in range(n):
-            u = path[k]
-            tp[u] += amt
-            if k + 1 < n:
-                te[8 * u + step_dir(u, path[k + 1], nx)] += amt
+    _deposit(c, 0, n_nodes, te, tp, paths, lens, amounts, cand_paths, cand_lens, nx)
     if not clamp:
         return
     for t in range(n_tiles):
