@@ -214,19 +214,36 @@ REROUTE_SPEED_TRIES = 3
 REROUTE_BERTH_KM = 1.0
 
 
+def _timed_heuristic(mesh, bounds) -> Callable[[int], np.ndarray]:
+    """The timed search's heuristic towards a target: a lower bound of each node's cost to
+    it (the planner's ``bounds``, else a node-only reverse Dijkstra) times
+    :data:`REROUTE_WEIGHT`, in float64 as the kernel takes it; made on first use, once per
+    target."""
+    made: dict[int, np.ndarray] = {}
+
+    def heuristic(target: int) -> np.ndarray:
+        if target not in made:
+            h = bounds.get(target)
+            if h is None:
+                blocked = np.zeros(mesh.n_nodes, dtype=np.bool_)
+                h = S.node_cost_to_go(mesh.neighbor, mesh.cost, target, blocked)
+            made[target] = np.ascontiguousarray(h, dtype=np.float64) * REROUTE_WEIGHT
+        return made[target]
+
+    return heuristic
+
+
 def _timed_reroute(query: Query, k: int, flown: Flown, scheduler, separation_km: float,
-                   heuristic: dict, hold_km: float = 0.0) -> np.ndarray:
+                   heuristic: Callable[[int], np.ndarray], hold_km: float = 0.0) -> np.ndarray:
     """UAV ``k``'s cheapest path that keeps clear of where the UAVs timed so far are when it
     passes, flying at the speed that path takes to arrive on time (the search assumes a
     speed, and is run again at the speed its path takes while their lengths differ by
     more than 1%); empty when there is none. A UAV that flies ``hold_km`` of holding loops
-    first sets out when they end, at its speed (its loops absorb a new path's length)."""
+    first sets out when they end, at its speed (its loops absorb a new path's length).
+    ``heuristic`` is :func:`_timed_heuristic`'s."""
     mesh = query.mesh
     target = int(query.targets[k])
-    if target not in heuristic:
-        blocked = np.zeros(mesh.n_nodes, dtype=np.bool_)
-        heuristic[target] = S.node_cost_to_go(mesh.neighbor, mesh.cost, target, blocked)
-    h = heuristic[target] * REROUTE_WEIGHT
+    h = heuristic(target)
     flight_s = flown.arrival_s - flown.departure_s
     length = flown.trajectory.length_km
     departure_s, tries = flown.departure_s, REROUTE_SPEED_TRIES
@@ -460,8 +477,7 @@ def separate_in_space_time(query: Query, cands: CandidateSets, decide: SpaceTime
     fewest conflicting pairs (then the cheapest). ``bounds`` may give, per target node, a
     lower bound of each node's cost to it (the planner's), for the timed searches.
     """
-    # per target: a lower bound of the cost to it, as the timed search's kernel takes it
-    heuristic = {t: np.ascontiguousarray(h, dtype=np.float64) for t, h in (bounds or {}).items()}
+    heuristic = _timed_heuristic(query.mesh, bounds or {})
     before = [None] * len(cands) if before is None else list(before)
     best = None
     earliest = decide(None)
