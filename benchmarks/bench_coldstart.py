@@ -12,7 +12,10 @@ take paths the first did not and compile those kernels), then warm. numba's
 ``numba:compile`` events (one per kernel and signature compiled; a kernel compiles the
 kernels it calls inside its own event) give each uavplan kernel's signatures, its own
 compile time (its code and the numba library code compiled for it) and the time with
-the uavplan kernels it calls. Target: cold <= 30 s.
+the uavplan kernels it calls. These are the demo's own process: on a first run with two
+CPUs a helper process compiles the searches' kernels (colonies, exact and timed searches)
+into the cache meanwhile (``uavplan._warm``), and its compilations are not in the table.
+Target: cold <= 30 s.
 """
 
 from __future__ import annotations

@@ -251,12 +251,14 @@ def plan(
     candidates and the smoothed trajectory; the team's ETA, status, conflicts and notes;
     and the scenario (see docs/model.md). Each note is also printed as a warning.
     """
+    from ._warm import warm_up
     from .planning import plan_team
     from .results import write_json
 
     sc = _with_planner(_load(scenario), seed=seed, algorithm=algorithm, time_limit_s=time_limit)
     _check_out(out_path, force)
     _set_threads(threads)
+    warm_up(sc, helper=True)  # a first run compiles in two processes
     result = plan_team(sc)
     data = result.to_dict()
     write_json(out_path, data)
@@ -312,10 +314,12 @@ def print_mission(mission, console: Console = out,
 
 def _run_mission(sc: Scenario, out_dir: Path, quiet: bool) -> dict:
     """Fly the mission, write ``out_dir/mission.json``, print it; return the file's data."""
+    from ._warm import warm_up
     from .mission import simulate
     from .outputs import mission_warnings
     from .results import write_json
 
+    warm_up(sc, helper=True)  # a first run compiles in two processes
     with _progress_bar("flying the mission", quiet) as step:
         eta = [None]
 

@@ -28,7 +28,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import exact, repair, separation
+from . import separation
+from ._warm import warm_up
 from .flight import FlownPath, TurnLimit, envelope, flown_legs, verdict
 from .mesh import Mesh
 from .planners import Planner, make_planner
@@ -515,12 +516,11 @@ def simulate(
         edge costs), to save building it; the mission adds what it learns to a copy, so
         ``mesh`` is left as it is. Built from the scenario when omitted.
     """
-    # before the clock: no replan's compute time counts a compilation
-    exact.warm_up()
-    repair.warm_up()
-    t_start = time.perf_counter()
     seed = scenario.planner.seed if seed is None else seed
     algorithm = algorithm or scenario.planner.algorithm
+    # before the clock: no plan's compute time counts a compilation
+    warm_up(scenario, algorithm)
+    t_start = time.perf_counter()
     mesh = Mesh.from_scenario(scenario) if mesh is None else mesh.copy()
     planner = make_planner(algorithm, scenario.planner) if warm_start else None
     run = _MissionRun(scenario, mesh, seed, algorithm, planner,

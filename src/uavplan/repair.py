@@ -516,13 +516,17 @@ def separate_in_space_time(query: Query, cands: CandidateSets, decide: SpaceTime
 
 
 def warm_up() -> None:
-    """Compile (or load from numba's cache) the space-time repair's kernels with the
-    argument types it gives them, as :func:`uavplan.exact.warm_up` does the searches'."""
+    """Compile (or load from numba's cache) the space-time repair's kernels (the timing's
+    first) with the argument types it gives them, as :func:`uavplan.exact.warm_up` does
+    the searches'."""
     from .mesh import Mesh
 
     mesh = Mesh(2.0, 2.0, 1.0)
     track = np.array([[0.0, 0.0, 2.0], [1.0, 1.0, 2.0]])
     grid = ST.new_grid(0.0, 0.0, 1.0, 3, 3, 8, 0.0, 1.0, 2)
+    knots = np.array([0.0, 1.0, 2.0])
+    ST.schedule(knots, np.zeros((3, 2)), np.ones(2), np.full(2, 2.0), 0.0, 2.0, *grid, 1.0,
+                0.5, np.zeros((3, 2), dtype=np.bool_))
     ST.add_samples(*grid, track, 1.0)
     ST.add_area(*grid, np.ascontiguousarray(track[:, 1:]), 0.0, 1.0, 1.0)
     ST.bucket_span(grid[1], 0.0, 1.0)
