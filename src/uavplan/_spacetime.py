@@ -43,7 +43,7 @@ def new_grid(x0, y0, cell_km, nx, ny, capacity, t0_s, bucket_s, nt):
     (the first's start, their length, how many: times before and after fall in the first
     and the last), ``samples`` rows ``(t_from, t_to, x, y, owner)``: the owner is near
     ``(x, y)`` from ``t_from`` to ``t_to``. ``capacity`` counts a sample once per bucket
-    it spans (:func:`bucket_span`)."""
+    it spans."""
     head = np.full(nx * ny * nt, -1, dtype=np.int32)
     meta = np.array([x0, y0, cell_km, nx, ny, 0.0, t0_s, bucket_s, nt])
     samples = np.empty((capacity, 5))
@@ -71,12 +71,6 @@ def _bucket(meta, t):
 
 
 @njit(cache=True)
-def bucket_span(meta, t_from, t_to):
-    """How many buckets a sample spanning ``t_from`` to ``t_to`` is kept in."""
-    return _bucket(meta, t_to) - _bucket(meta, t_from) + 1
-
-
-@njit(cache=True)
 def _put(head, meta, samples, nxt, t_from, t_to, x, y, owner):
     i, j = _cell(meta, x, y)
     cells = int(meta[3]) * int(meta[4])
@@ -99,14 +93,6 @@ def add_samples(head, meta, samples, nxt, track, owner):
         if np.isfinite(track[r, 1]):
             _put(head, meta, samples, nxt, track[r, 0], track[r, 0], track[r, 1], track[r, 2],
                  owner)
-
-
-@njit(cache=True)
-def add_area(head, meta, samples, nxt, points, t_from, t_to, owner):
-    """``owner`` may be near any of ``points`` (rows ``x, y``) from ``t_from`` to ``t_to``
-    (a holding circle, whatever the speed it is flown at)."""
-    for r in range(points.shape[0]):
-        _put(head, meta, samples, nxt, t_from, t_to, points[r, 0], points[r, 1], owner)
 
 
 @njit(cache=True)

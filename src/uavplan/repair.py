@@ -355,18 +355,18 @@ def _time_team(query, cands, decision, fly, separation_km, before, stop, reroute
             for k in range(n)]
     capacity = 2 * retiming.sample_capacity(trajs, deps, arrs)  # reroutes may be longer
     capacity += sum(len(sep_mod.track(m, retiming.SAMPLE_S)) for m in before if m is not None)
-    # holding loops first: every UAV keeps clear of a holding circle while it may be flown
     choice, timings = list(decision.choice), list(decision.timing)
     hold_km = [2.0 * np.pi * t.hold_radius_km * t.hold_loops if t else 0.0 for t in timings]
-    areas = [(trajs[k].at(np.linspace(0.0, 2.0 * np.pi * timings[k].hold_radius_km, 64)),
-              deps[k], deps[k] + hold_km[k] * 1000.0 / ranges[k][0], k)
-             for k in flying if hold_km[k]]
     span = (min(deps[k] for k in flying), max(arrs[k] for k in flying))
     scheduler = retiming.Scheduler(extent, capacity, n, ends, separation_km,
-                                   max(r[1] for r in ranges), span_s=span, areas=areas)
+                                   max(r[1] for r in ranges), span_s=span)
     for k, m in enumerate(before):
         if m is not None:
             scheduler.add(k, m)
+    for k in flying:  # holding loops first, flown at their speed: the others keep clear
+        if hold_km[k]:
+            loops = retiming.Timetable.constant(trajs[k].length_km, deps[k], arrs[k])
+            scheduler.add(k, loops.motion(trajs[k]), to_s=loops.time_at(hold_km[k]))
     flown = list(flown)
     loops_changed = [False] * n
 
@@ -386,12 +386,13 @@ def _time_team(query, cands, decision, fly, separation_km, before, stop, reroute
     def timetable(k: int, trajectory, timing, flight):
         """With room to spare first, else keeping the separation alone (the grid is then
         no proof: the exact check decides, as it does for holding loops, which the grid
-        checks only where they end: the others keep clear of their whole circle)."""
+        checks only where they end; the others keep clear of the loops themselves, in
+        the grid, flown at the UAV's speed, before any UAV is timed)."""
         speeds = ranges[k] if profiles else (timing.speed_mps,) * 2
         cap = timing.speed_mps if flight.limit.speed_dependent else None
         for tight in (False, True):
             table = scheduler.timetable(k, trajectory, deps[k], arrs[k], speeds, hold_km[k],
-                                        cap, tight)
+                                        cap, tight, timing.speed_mps)
             if table is not None and (not (tight or hold_km[k])
                                       or clear(k, table.motion(trajectory))):
                 return table
@@ -467,8 +468,11 @@ def separate_in_space_time(query: Query, cands: CandidateSets, decide: SpaceTime
     each keeps clear of those before it (:func:`uavplan.retiming.schedule_team`'s
     prioritized planning in time), and the result is checked exactly
     (:func:`uavplan.separation.check_team`). Where conflicts remain, up to
-    :data:`REROUTE_PASSES` more passes follow, each keeping the reroutes of the one before
-    and timing first the UAVs that one could not place or left in conflict: a UAV that
+    :data:`REROUTE_PASSES` more passes follow, each keeping the reroutes of the one before;
+    the first times the UAVs in the same order (those that could not be placed are
+    rerouted around the UAVs they met: one pass, where timing them first instead moved the
+    conflict to the UAVs they met, in the paper mission's replans), each later one times
+    first the UAVs the pass before could not place or left in conflict. A UAV that
     cannot be timed on its path is rerouted around where the others are when it passes
     (a timed A*, its new path offered as a candidate), and a holding one among them flies
     its loops faster (:data:`HOLD_SLACK`). If conflicts still remain, the same is tried at
@@ -487,7 +491,7 @@ def separate_in_space_time(query: Query, cands: CandidateSets, decide: SpaceTime
         levels += [earliest.eta_s + step * span for step in ETA_STEPS[1:]]
     index = {uid: k for k, uid in enumerate(ids)}
     for later in levels:
-        first: list[int] = []  # the UAVs the last pass could not place: timed first next
+        first: list[int] = []  # the UAVs a reroute pass could not place: timed first next
         slack: set[int] = set()  # the UAVs that fly their loops faster (if they hold)
         decision = earliest if later is None else decide(later)
         for reroute in (False, *(True,) * REROUTE_PASSES):
@@ -510,7 +514,8 @@ def separate_in_space_time(query: Query, cands: CandidateSets, decide: SpaceTime
             again = list(dict.fromkeys(failed + near + first))
             if again == first and set(again) <= slack:
                 break  # another pass would time them the same way
-            first = again
+            if reroute:  # after timing alone the next pass reroutes them where they failed
+                first = again
             slack |= set(again)
     return best[1]
 
@@ -528,8 +533,6 @@ def warm_up() -> None:
     ST.schedule(knots, np.zeros((3, 2)), np.ones(2), np.full(2, 2.0), 0.0, 2.0, *grid, 1.0,
                 0.5, np.zeros((3, 2), dtype=np.bool_))
     ST.add_samples(*grid, track, 1.0)
-    ST.add_area(*grid, np.ascontiguousarray(track[:, 1:]), 0.0, 1.0, 1.0)
-    ST.bucket_span(grid[1], 0.0, 1.0)
     h = S.node_cost_to_go(mesh.neighbor, mesh.cost, 8, np.zeros(mesh.n_nodes, dtype=np.bool_))
     skip = np.zeros(2, dtype=np.bool_)
     ST.timed_astar(mesh.neighbor, mesh.cost, mesh.step_km, mesh.nx, mesh.spacing_km, h, 0, -1,

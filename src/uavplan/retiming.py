@@ -151,15 +151,14 @@ class Scheduler:
 
     The grid covers ``extent_km`` (``(xmin, ymin, xmax, ymax)``: every path it will be asked
     about) and, in buckets of :data:`BUCKET_S`, the times ``span_s``; ``capacity`` bounds
-    the samples it holds (besides ``fixed`` and ``areas``); ``owners`` numbers the UAVs (the
-    fixed motions are owners ``owners, owners + 1, ...``). ``ends[k]`` are UAV ``k``'s start
-    and target, for the exemptions at shared ones. ``areas`` are ``(points, t_from, t_to,
-    owner)``: an owner that may be near any of the points (rows ``x, y``) all that time.
+    the samples it holds (besides ``fixed``); ``owners`` numbers the UAVs (the fixed
+    motions are owners ``owners, owners + 1, ...``). ``ends[k]`` are UAV ``k``'s start and
+    target, for the exemptions at shared ones.
     """
 
     def __init__(self, extent_km, capacity: int, owners: int, ends, separation_km: float,
                  v_top_mps: float, fixed: Sequence[np.ndarray] = (),
-                 span_s: tuple[float, float] = (0.0, 0.0), areas=()) -> None:
+                 span_s: tuple[float, float] = (0.0, 0.0)) -> None:
         self.sep = separation_km
         self.radius = separation_km + KNOT_KM / 2.0 + v_top_mps * SAMPLE_S / 2000.0
         tracks = [sep_mod.track(m, SAMPLE_S) for m in fixed]
@@ -175,9 +174,7 @@ class Scheduler:
         cells = int(shape[0]) * int(shape[1])
         nt = int(min(max(1, np.ceil((t1 - t0) / BUCKET_S)), max(1, MAX_HEADS // cells)))
         bucket_s = max((t1 - t0) / nt, 1e-9)
-        meta = np.array([0.0, 0.0, 1.0, 1.0, 1.0, 0.0, t0, bucket_s, float(nt)])
         capacity += sum(len(t) for t in tracks) + 16
-        capacity += sum(len(pts) * ST.bucket_span(meta, a, b) for pts, a, b, _ in areas)
         self.grid = ST.new_grid(lo[0], lo[1], self.radius, int(shape[0]), int(shape[1]),
                                 int(capacity), t0, bucket_s, nt)
         self.owners = owners + len(fixed)
@@ -187,8 +184,6 @@ class Scheduler:
                               <= sep_mod.SHARED_TOL_KM, axis=2) for e in (0, 1)]
         for k, t in enumerate(tracks):
             ST.add_samples(*self.grid, t, float(owners + k))
-        for pts, a, b, owner in areas:
-            ST.add_area(*self.grid, np.ascontiguousarray(pts, dtype=float), a, b, float(owner))
 
     def _skip(self, k: int, xy: np.ndarray) -> np.ndarray:
         """Per knot, the owners that do not block it: those sharing UAV ``k``'s start
@@ -205,9 +200,11 @@ class Scheduler:
 
     def timetable(self, k: int, trajectory: Trajectory, departure_s: float, arrival_s: float,
                   speed_range_mps: tuple[float, float], hold_km: float = 0.0,
-                  arc_cap_mps: float | None = None, tight: bool = False) -> Timetable | None:
+                  arc_cap_mps: float | None = None, tight: bool = False,
+                  hold_mps: float | None = None) -> Timetable | None:
         """UAV ``k``'s timetable clear of the UAVs timed so far, or ``None``. Its first
-        ``hold_km`` (holding loops) are one stretch, flown at one speed; ``arc_cap_mps``
+        ``hold_km`` (holding loops) are one stretch, flown at one speed, ``hold_mps`` when
+        given (the others kept clear of the loops flown at it); ``arc_cap_mps``
         caps the speed on the arcs (turns sized for that speed: a bank limit). ``tight``
         keeps clear by the separation alone, not what the knots and the samples could hide
         (for UAVs that start or end as close as the separation allows; the exact check
@@ -224,6 +221,8 @@ class Scheduler:
         # bounds eased a little, so that a UAV at a bound (rounding) still fits
         lo = np.full(steps, vmin * (1.0 - SPEED_RTOL / 10))
         hi = np.full(steps, vmax * (1.0 + SPEED_RTOL / 10))
+        if hold_km > 0 and hold_mps is not None:
+            lo[0], hi[0] = hold_mps * (1.0 - SPEED_RTOL / 10), hold_mps * (1.0 + SPEED_RTOL / 10)
         if arc_cap_mps is not None:
             mid = 0.5 * (s_km[:-1] + s_km[1:])
             spans = _line_spans(trajectory)
