@@ -183,20 +183,24 @@ def _departure(uav: _Flight, t: float, mesh: Mesh) -> tuple[Departure, float]:
     p_sw = traj.at(s)
     wp = leg.flight.corners_km
     along = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(wp, axis=0).T))])
-    j, pos, _ = _on_polyline(wp, along, p_sw)
+    (j,), (pos,), _ = _on_polyline(wp, along, p_sw[None])
+    j = int(j)
     # each node of the plan: where along the corners the UAV comes to it, and from where
     node_pts = mesh.xy(leg.nodes)
     first = len(leg.flight.waypoints_km) - len(leg.nodes) - (
         0 if np.allclose(leg.flight.waypoints_km[-1], node_pts[-1]) else 1)
     corner_of = {int(w): c for c, w in enumerate(leg.flight.kept)}
+    corners = [corner_of.get(first + i) for i in range(len(node_pts))]
+    off = [i for i, c in enumerate(corners) if c is None]
+    nearest = dict(zip(off, zip(*_on_polyline(wp, along, node_pts[off]), strict=True),
+                       strict=True))
     reach = []  # (along, corner before it, point it is left from or None)
-    for i, q in enumerate(node_pts):
-        c = corner_of.get(first + i)
+    for i, c in enumerate(corners):
         if c is not None:
             reach.append((along[c], c - 1, None))
         else:
-            m, at, point = _on_polyline(wp, along, q)
-            reach.append((at, m, point))
+            m, at, point = nearest[i]
+            reach.append((at, int(m), point))
     # at least half a mesh step ahead, so that there is time to replan on the way
     ahead = [i for i in range(len(leg.nodes)) if reach[i][0] > pos + 0.5 * mesh.spacing_km]
     if not ahead:
@@ -223,14 +227,17 @@ def _departure(uav: _Flight, t: float, mesh: Mesh) -> tuple[Departure, float]:
 
 
 def _on_polyline(wp: np.ndarray, along: np.ndarray, q: np.ndarray):
-    """The point of the polyline ``wp`` nearest to ``q``: the segment it lies on, its arc
-    length (``along`` holds the corners') and the point."""
+    """The points of the polyline ``wp`` nearest to each of ``q`` (rows ``x, y``): the
+    segments they lie on, their arc lengths (``along`` holds the corners') and the
+    points."""
     seg = np.diff(wp, axis=0)
     seg_len = np.hypot(*seg.T)
-    u = np.clip(np.sum((q - wp[:-1]) * seg, axis=1) / np.maximum(seg_len**2, 1e-300), 0.0, 1.0)
-    foot = wp[:-1] + u[:, None] * seg
-    m = int(np.argmin(np.hypot(*(foot - q).T)))
-    return m, along[m] + u[m] * seg_len[m], foot[m]
+    u = np.clip(np.sum((q[:, None] - wp[:-1]) * seg, axis=2) / np.maximum(seg_len**2, 1e-300),
+                0.0, 1.0)
+    foot = wp[:-1] + u[..., None] * seg
+    m = np.argmin(np.hypot(*np.moveaxis(foot - q[:, None], -1, 0)), axis=1)
+    rows = np.arange(len(q))
+    return m, along[m] + u[rows, m] * seg_len[m], foot[rows, m]
 
 
 class _MissionRun:
