@@ -329,12 +329,11 @@ def _time_team(query, cands, decision, fly, separation_km, before, stop, reroute
     ``reroute``, a UAV that cannot be timed on its path is rerouted around the UAVs timed
     before it (a timed A*) and timed on the new path (a holding UAV keeps its speed and
     flies the loops that fill its time on the new path). ``fly(decision)`` gives the
-    flights of a decision. Returns the decision (with the
-    reroutes chosen), the flights, the timetables and the UAVs left untimed. The UAVs
-    ``first`` are timed first, the others by least slack. Without ``profiles`` every UAV
-    keeps its constant speed (a timetable only checks it). ``before[k]`` is what UAV ``k``
-    flies before its departure (replanning: the rest of its old leg), which the others
-    keep clear of."""
+    flights of a decision. Returns the decision (with the reroutes chosen), the flights,
+    the timetables, their motions and the UAVs left untimed. The UAVs ``first`` are timed
+    first, the others by least slack. Without ``profiles`` every UAV keeps its constant
+    speed (a timetable only checks it). ``before[k]`` is what UAV ``k`` flies before its
+    departure (replanning: the rest of its old leg), which the others keep clear of."""
     flown = fly(decision)
     n = len(flown)
     trajs = [f.trajectory for f in flown]
@@ -344,7 +343,7 @@ def _time_team(query, cands, decision, fly, separation_km, before, stop, reroute
     flying = [k for k in range(n) if trajs[k] is not None]
     tables = [None] * n
     if not flying:
-        return decision, flown, tables, []
+        return decision, flown, tables, [None] * n, []
     mesh = query.mesh
     extent = (0.0, 0.0, (mesh.nx - 1) * mesh.spacing_km, (mesh.ny - 1) * mesh.spacing_km)
     for k in flying:
@@ -387,23 +386,29 @@ def _time_team(query, cands, decision, fly, separation_km, before, stop, reroute
         """With room to spare first, else keeping the separation alone (the grid is then
         no proof: the exact check decides, as it does for holding loops, which the grid
         checks only where they end; the others keep clear of the loops themselves, in
-        the grid, flown at the UAV's speed, before any UAV is timed)."""
+        the grid, flown at the UAV's speed, before any UAV is timed). Returns the
+        timetable and, when the exact check computed it, its motion (else ``None``)."""
         speeds = ranges[k] if profiles else (timing.speed_mps,) * 2
         cap = timing.speed_mps if flight.limit.speed_dependent else None
         for tight in (False, True):
             table = scheduler.timetable(k, trajectory, deps[k], arrs[k], speeds, hold_km[k],
                                         cap, tight, timing.speed_mps)
-            if table is not None and (not (tight or hold_km[k])
-                                      or clear(k, table.motion(trajectory))):
-                return table
-        return None
+            if table is None:
+                continue
+            if not (tight or hold_km[k]):
+                return table, None
+            motion = table.motion(trajectory)
+            if clear(k, motion):
+                return table, motion
+        return None, None
 
-    failed = []
+    failed, motions = [], [None] * n
     order = retiming.slack_order(trajs, deps, arrs, ranges)
     order = [k for k in first if k in order] + [k for k in order if k not in first]
     for k in order:
         f = flown[k]
-        table = None if stop() else timetable(k, f.trajectory, f.timing, f.flight)
+        table, motion = (None, None) if stop() else timetable(k, f.trajectory, f.timing,
+                                                              f.flight)
         if table is None and reroute and not stop():
             path = _timed_reroute(query, k, f, scheduler, separation_km, heuristic,
                                   hold_km[k])
@@ -427,7 +432,7 @@ def _time_team(query, cands, decision, fly, separation_km, before, stop, reroute
                 was = hold_km[k]
                 hold_km[k] = (2.0 * np.pi * timing.hold_radius_km * timing.hold_loops
                               if timing.hold_loops else 0.0)
-                table = timetable(k, new.trajectory, timing, flight)
+                table, motion = timetable(k, new.trajectory, timing, flight)
                 if table is not None:
                     choice[k], timings[k], flown[k] = a, timing, new
                     loops_changed[k] = bool(was)
@@ -440,14 +445,16 @@ def _time_team(query, cands, decision, fly, separation_km, before, stop, reroute
         tables[k] = table
         # the holding circle is in the grid already, unless a reroute changed the loops
         hold_s = table.time_at(hold_km[k]) if hold_km[k] and not loops_changed[k] else -np.inf
-        motion = table.motion(flown[k].trajectory)
+        if motion is None:
+            motion = table.motion(flown[k].trajectory)
+        motions[k] = motion
         scheduler.add(k, motion, from_s=hold_s)
         timed.append((k, motion, _box(motion, separation_km)))
     decision = replace(decision, choice=choice, timing=timings,
                        speed_mps=[t.speed_mps if t else None for t in timings],
                        hold=[(t.hold_loops, t.hold_radius_km) if t and t.hold_loops else None
                              for t in timings])
-    return decision, flown, tables, failed
+    return decision, flown, tables, motions, failed
 
 
 def _box(motion: np.ndarray, margin_km: float) -> np.ndarray:
@@ -497,11 +504,11 @@ def separate_in_space_time(query: Query, cands: CandidateSets, decide: SpaceTime
         for reroute in (False, *(True,) * REROUTE_PASSES):
             # each pass keeps the reroutes of the passes before
             decision = _hold_slack(decision, fly(decision), sorted(slack))
-            decision, flown, tables, failed = _time_team(
+            decision, flown, tables, motions, failed = _time_team(
                 query, cands, decision, fly, separation_km, before, stop, reroute,
                 heuristic, first, profiles)
-            motions = [sep_mod.after(b, t.motion(f.trajectory)) if t is not None else None
-                       for t, f, b in zip(tables, flown, before, strict=True)]
+            motions = [sep_mod.after(b, m) if m is not None else None
+                       for m, b in zip(motions, before, strict=True)]
             checked = sep_mod.check_team(motions, separation_km, ids)
             pairs = len({v.uavs for v in checked.violations})
             cost = sum(cands[i][a].planning_cost for i, a in enumerate(decision.choice)
