@@ -191,6 +191,22 @@ def test_flown_export_of_the_paper_mission_flies_launch_to_target_with_its_loops
                                                                         flown_km, cut, chords)
 
 
+def test_a_speed_change_inside_a_segment_keeps_the_corners_after_it():
+    """Speed-profile stretches split the corners' polyline where the speed changes: a
+    change inside a segment starts the next stretch there, and that segment's end corner
+    stays in it."""
+    corners = np.array([[0.0, 0.0], [2.0, 0.0], [2.0, 2.0], [0.0, 2.0]])
+    knots = [(0.0, 0.0, (0.0, 0.0), 200.0), (1.0, 5.0, (1.0, 0.0), 250.0),
+             (3.0, 13.0, (2.0, 1.0), 300.0)]
+    u = {"speed_profile": [{"from_km": a, "t_s": t, "at_km": list(p), "speed_mps": v}
+                           for a, t, p, v in knots]}
+    rows = np.array([[0.0, 0.0, 0.0], [20.0, 0.0, 2.0]])
+    got = [(v, pts.tolist()) for _, _, v, pts in export._stretches(u, 200.0, corners, rows)]
+    assert got == [(200.0, [[0.0, 0.0], [1.0, 0.0]]),
+                   (250.0, [[1.0, 0.0], [2.0, 0.0], [2.0, 1.0]]),
+                   (300.0, [[2.0, 1.0], [2.0, 2.0], [0.0, 2.0]])]
+
+
 def test_the_route_is_where_the_mission_flew_at_every_tracked_instant(paper_mission):
     """The legs' timing (departure_s, speeds, loops) puts the UAV where the mission's
     track has it, within the sampling of smoothed_km (0.1 km chords on 0.5 km arcs)."""

@@ -100,6 +100,9 @@ _QGC_ALTITUDE_RELATIVE = 1
 _CIRCLE_VERTICES = 72
 _ON_PATH_KM = 1e-6  # a point this close to a polyline is on it
 _SAME_KM = 1e-9  # points this close are one waypoint
+#: Speeds of consecutive legs closer than this (relative) are one speed: no speed change
+#: (a plan whose constant speed is 299.99999999999994 m/s after a stretch at 300).
+_SAME_MPS_RTOL = 1e-9
 
 
 # -- the route -----------------------------------------------------------------------
@@ -217,7 +220,11 @@ def _stretches(u: dict, speed: float | None, corners: np.ndarray, rows: np.ndarr
             p = np.asarray(profile[j + 1]["at_km"], dtype=float)
             here = _cut_polyline(rest, p, float(profile[j + 1]["from_km"]) - done_km)
             out.append((float(knot["t_s"]), t_to, float(knot["speed_mps"]), here))
-            rest = np.vstack([here[-1:], rest[len(here) - 1:][1:]]) if len(here) else rest
+            n = len(here)
+            if n and np.hypot(*(here[-1] - rest[n - 1])) <= _SAME_KM:  # cut at a corner
+                rest = rest[n - 1:]
+            elif n:  # cut inside the segment that ends at rest[n - 1]: its end follows
+                rest = np.vstack([here[-1:], rest[n - 1:]])
             if np.hypot(*(rest[0] - p)) > _SAME_KM:
                 rest = np.vstack([p, rest[1:]])
             done_km = float(profile[j + 1]["from_km"])
@@ -449,7 +456,7 @@ def _items(uid: str, legs: list[Leg], data: dict, heights: Heights) -> dict:
         if last is None or np.hypot(*(leg.corners_km[0] - last)) > _SAME_KM:
             raw.append({"command": MAV_CMD_NAV_WAYPOINT, "at_km": leg.corners_km[0],
                         "hold": None, "leg": leg})
-        if leg.speed_mps != speed:
+        if speed is None or abs(leg.speed_mps - speed) > _SAME_MPS_RTOL * speed:
             speed = leg.speed_mps
             raw.append({"command": MAV_CMD_DO_CHANGE_SPEED, "frame": _MAV_FRAME_MISSION,
                         "params": [_SPEED_TYPE_GROUND, speed, -1.0, 0.0, 0.0, 0.0, 0.0]})
