@@ -3,12 +3,12 @@
 The kernels fall into two groups of about equal compile time (about 16 s each on an
 empty cache, ``benchmarks/bench_coldstart.py``):
 
-- **searches**: the colonies (a small query with the scenario's own planner settings),
-  the exact searches (:func:`uavplan.exact.warm_up`) and the space-time repair's timed
-  search (:func:`uavplan.repair.warm_up`);
-- **team**: the candidates (shortcuts, smoother, turn check), the decider, the timing and
-  the separation check, by planning two of the scenario's UAVs that cross at the same
-  instant on straight paths.
+- **searches**: the space-time repair's timing and timed search
+  (:func:`uavplan.repair.warm_up`) and the colonies (a small query with the scenario's
+  own planner settings);
+- **team**: the candidates (shortcuts, smoother, turn check), the decider and the
+  separation check, by planning two of the scenario's UAVs that cross at the same
+  instant on straight paths, and the exact searches (:func:`uavplan.exact.warm_up`).
 
 numba compiles one kernel at a time in a process. On a first run (numba's cache lacks the
 searches' main kernels) with at least two usable CPUs, ``warm_up(scenario, helper=True)``
@@ -61,8 +61,8 @@ def first_run(settings: PlannerSettings) -> bool:
 
 
 def searches(p: PlannerSettings) -> None:
-    """The colonies' kernels (if the planner settings ``p`` name a colony planner), the
-    exact searches' and the timed search's."""
+    """The timing's and the timed search's kernels, and the colonies' (if the planner
+    settings ``p`` name a colony planner)."""
     from . import repair
     from .mesh import Mesh, turn_steps
     from .planners import Query, make_planner
@@ -89,8 +89,8 @@ class _Straight:
 
         paths = []
         for s, t in zip(query.starts, query.targets, strict=True):
-            (sx, sy), (tx, ty) = divmod(int(s), query.mesh.nx)[::-1], divmod(
-                int(t), query.mesh.nx)[::-1]
+            sy, sx = divmod(int(s), query.mesh.nx)
+            ty, tx = divmod(int(t), query.mesh.nx)
             n = max(abs(tx - sx), abs(ty - sy))
             xs = np.rint(np.linspace(sx, tx, n + 1)).astype(np.int64)
             ys = np.rint(np.linspace(sy, ty, n + 1)).astype(np.int64)

@@ -443,7 +443,7 @@ def _time_team(query, cands, decision, fly, separation_km, before, stop, reroute
             table = retiming.Timetable.constant(flown[k].trajectory.length_km, deps[k],
                                                 arrs[k])
         tables[k] = table
-        # the holding circle is in the grid already, unless a reroute changed the loops
+        # the holding loops are in the grid already, unless a reroute changed them
         hold_s = table.time_at(hold_km[k]) if hold_km[k] and not loops_changed[k] else -np.inf
         if motion is None:
             motion = table.motion(flown[k].trajectory)
