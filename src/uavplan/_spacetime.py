@@ -3,9 +3,9 @@ when a UAV may pass each point of its path without coming too close to them.
 
 *Occupancy.* The scheduled UAVs' positions, sampled every ``step_s``, are kept in a grid of
 square cells and time buckets (per cell and bucket a linked list of samples: a time
-span, a position, an owner; a flying UAV's samples span one instant, a holding circle's
-points the whole hold, and are kept in every bucket they span), so that a question about
-one instant looks only at the samples of its bucket. A UAV
+span, a position, an owner; a UAV's samples span one instant; a sample that spanned
+more would be kept in every bucket it spans), so that a question about one instant
+looks only at the samples of its bucket. A UAV
 at point ``p`` at time ``t`` is *blocked* when a sample within ``radius_km`` of ``p`` spans
 a time within ``half_s`` of ``t`` (``radius_km`` is the separation plus what the sampling
 and the knots' spacing can hide; ``half_s`` half the sampling step and what the knots'

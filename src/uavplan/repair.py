@@ -253,7 +253,7 @@ def _timed_reroute(query: Query, k: int, flown: Flown, scheduler, separation_km:
         tries = 1
     skip = scheduler._skip(k, np.array([mesh.xy(int(query.starts[k])), mesh.xy(target)]))
     own = np.zeros(skip.shape[1], dtype=np.bool_)
-    own[k] = True  # its holding circle, in the grid before it is timed
+    own[k] = True  # its holding loops, in the grid before it is timed
     found = np.empty(0, dtype=np.int64)
     for _ in range(tries):
         path = ST.timed_astar(mesh.neighbor, mesh.cost, mesh.step_km, mesh.nx,
@@ -304,6 +304,14 @@ SpaceTimeDecide = Callable[["float | None"], Decision]
 HOLD_SLACK = 0.2
 
 
+def _retimed(decision: Decision, choice, timings) -> Decision:
+    """The decision with these choices and timings, its speeds and holds read from them."""
+    return replace(decision, choice=choice, timing=timings,
+                   speed_mps=[t.speed_mps if t else None for t in timings],
+                   hold=[(t.hold_loops, t.hold_radius_km) if t and t.hold_loops else None
+                         for t in timings])
+
+
 def _hold_slack(decision: Decision, flown: list[Flown], which) -> Decision:
     """The decision with the speed of each holding UAV of ``which`` raised to
     :data:`HOLD_SLACK` of its range (the same ETA; more, or wider, loops)."""
@@ -317,10 +325,7 @@ def _hold_slack(decision: Decision, flown: list[Flown], which) -> Decision:
         want = vmin + HOLD_SLACK * (vmax - vmin)
         if t.speed_mps < want:
             timings[k] = f.flight.hold_at(want, f.arrival_s - f.departure_s) or t
-    return replace(decision, timing=timings, speed_mps=[t.speed_mps if t else None
-                                                        for t in timings],
-                   hold=[(t.hold_loops, t.hold_radius_km) if t and t.hold_loops else None
-                         for t in timings])
+    return _retimed(decision, decision.choice, timings)
 
 
 def _time_team(query, cands, decision, fly, separation_km, before, stop, reroute,
@@ -450,11 +455,7 @@ def _time_team(query, cands, decision, fly, separation_km, before, stop, reroute
         motions[k] = motion
         scheduler.add(k, motion, from_s=hold_s)
         timed.append((k, motion, _box(motion, separation_km)))
-    decision = replace(decision, choice=choice, timing=timings,
-                       speed_mps=[t.speed_mps if t else None for t in timings],
-                       hold=[(t.hold_loops, t.hold_radius_km) if t and t.hold_loops else None
-                             for t in timings])
-    return decision, flown, tables, motions, failed
+    return _retimed(decision, choice, timings), flown, tables, motions, failed
 
 
 def _box(motion: np.ndarray, margin_km: float) -> np.ndarray:
@@ -503,7 +504,8 @@ def separate_in_space_time(query: Query, cands: CandidateSets, decide: SpaceTime
         decision = earliest if later is None else decide(later)
         for reroute in (False, *(True,) * REROUTE_PASSES):
             # each pass keeps the reroutes of the passes before
-            decision = _hold_slack(decision, fly(decision), sorted(slack))
+            if slack:
+                decision = _hold_slack(decision, fly(decision), sorted(slack))
             decision, flown, tables, motions, failed = _time_team(
                 query, cands, decision, fly, separation_km, before, stop, reroute,
                 heuristic, first, profiles)
