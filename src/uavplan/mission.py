@@ -219,8 +219,7 @@ def _departure(uav: _Flight, t: float, mesh: Mesh) -> tuple[Departure, float]:
         prefix.append(tuple(point))
         at += float(np.hypot(*(point - node_pts[i])))
     # when the UAV reaches the divert node on its old route: the replanning deadline
-    reach_s = (t_sw + (at - pos) * 1000.0 / leg.speed_mps if leg.timetable is None
-               else leg.time_at(s + at - pos))
+    reach_s = leg.time_at(s + at - pos)
     # what it flies until it leaves the old trajectory, which the others keep clear of
     before = separation.window(leg.motion, t, t_sw) if t_sw > t else None
     return Departure(node, heading, tuple(prefix), t_sw, before), reach_s
