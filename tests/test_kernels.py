@@ -239,7 +239,7 @@ def _colony_state(mesh, tau_e, tau_p, n_col, n_ant, max_steps, n_keep, n_it, lan
     """Fresh working arrays of :func:`colony_iterations`, pheromone copied."""
     return {
         "tau_e": tau_e.copy(), "tau_p": tau_p.copy(), "total": point_total(tau_p),
-        "floor": np.zeros((n_col, K.tile_count(mesh.nx, mesh.n_nodes)), dtype=np.bool_),
+        "flat": np.full((n_col, K.tile_count(mesh.nx, mesh.n_nodes)), -1.0, dtype=np.float32),
         "summed": np.zeros(K.tile_count(mesh.nx, mesh.n_nodes), dtype=np.bool_),
         "visited": np.zeros((lanes, mesh.n_nodes), dtype=np.int64),
         "paths": np.zeros((n_col, n_ant, max_steps + 1), dtype=np.int32),
@@ -274,7 +274,7 @@ def test_colony_iterations_match_the_twins_in_turn(mesh, heuristic, rule, clamp)
     def run(st, its, a0, a1):
         K.colony_iterations(
             (mesh.neighbor, mesh.cost, mesh.nx, mesh.spacing_km), (starts, heads, targets, 1),
-            steer, (st["tau_e"], st["tau_p"], st["total"], st["floor"], st["summed"]),
+            steer, (st["tau_e"], st["tau_p"], st["total"], st["flat"], st["summed"]),
             (rho, q, lo, hi, rule, clamp),
             (st["visited"], st["paths"], st["lens"], st["costs"]),
             (st["cand_paths"], st["cand_lens"], st["cand_costs"], st["dead"],
@@ -347,10 +347,21 @@ def test_ant_system_is_not_clamped(paper_mesh):
     assert colonies.tau_point_.max() > 10.0
 
 
-@pytest.mark.parametrize("lanes", [1, 3])
-def test_tiles_at_the_floor_are_skipped_exactly(lanes):
-    """On a mesh of several tiles, ants near one corner: the far tiles reach tau_min and
-    are skipped, and pheromone and sums stay the twins', iteration after iteration."""
+def _written(st, nx):
+    """The colonies' pheromone with every flat tile written out (copies)."""
+    te, tp, flat = st["tau_e"].copy(), st["tau_p"].copy(), st["flat"].copy()
+    K.write_out(te, tp, flat, nx)
+    return te, tp
+
+
+@pytest.mark.parametrize("lanes", [1, 3, 5])
+@pytest.mark.parametrize(("rule", "clamp"), [(K.RULE_BELOW_MEAN, True), (K.RULE_ALL, False)])
+def test_flat_tiles_match_the_twins(lanes, rule, clamp):
+    """On a mesh of several tiles, ants near one corner, pheromone new (every tile flat at
+    tau_max, the arrays NaN: a read of a flat tile's array would show): the pheromone
+    written out and the sums stay the twins', iteration after iteration; tiles nobody
+    walks stay flat. Five lanes for three colonies: the run-wise update (every tile
+    written out first)."""
     mesh = Mesh(47, 39, 1.0, [ThreatDisc(8.0, 6.0, 3.0, 2.0)])
     n = mesh.n_nodes
     starts = np.array([0, 2, 48], dtype=np.int64)
@@ -359,31 +370,43 @@ def test_tiles_at_the_floor_are_skipped_exactly(lanes):
     ctg, slot = cost_to_go_tables(mesh, targets, 1)
     team = (starts, heads, targets, ctg, slot)
     n_col, n_ant, max_steps, n_keep, n_it = 3, 6, 40, 2, 8
-    rho, q, lo, hi, rule = 0.7, 10.0, 0.1, 10.0, K.RULE_BELOW_MEAN
+    rho, q, lo, hi = 0.7, 10.0, 0.1, 10.0
     steer = _steer(team, K.HEUR_COST_TO_GO, 3.0, 2.0)
-    tau_e = np.full((n_col, n, 8), hi, dtype=np.float32)
-    tau_p = np.full((n_col, n), hi, dtype=np.float32)
-    st = _colony_state(mesh, tau_e, tau_p, n_col, n_ant, max_steps, n_keep, n_it, lanes)
+    want_e = np.full((n_col, n, 8), hi, dtype=np.float32)
+    want_p = np.full((n_col, n), hi, dtype=np.float32)
+    st = _colony_state(mesh, np.full_like(want_e, np.nan), np.full_like(want_p, np.nan),
+                       n_col, n_ant, max_steps, n_keep, n_it, lanes)
+    st["flat"][:] = hi
+    st["total"], st["summed"] = K.pheromone_state(st["tau_e"], st["tau_p"], mesh.nx,
+                                                  st["flat"])[2::2]
+    assert np.array_equal(st["total"], point_total(want_p))
     seeds = np.random.default_rng(4).integers(0, 2**64, size=n_it, dtype=np.uint64)
-    want_e, want_p = tau_e.copy(), tau_p.copy()
     kept = [[] for _ in range(n_col)]
     for it in range(n_it):
         K.colony_iterations(
             (mesh.neighbor, mesh.cost, mesh.nx, mesh.spacing_km), (starts, heads, targets, 1),
-            steer, (st["tau_e"], st["tau_p"], st["total"], st["floor"], st["summed"]),
-            (rho, q, lo, hi, rule, True),
+            steer, (st["tau_e"], st["tau_p"], st["total"], st["flat"], st["summed"]),
+            (rho, q, lo, hi, rule, clamp),
             (st["visited"], st["paths"], st["lens"], st["costs"]),
             (st["cand_paths"], st["cand_lens"], st["cand_costs"], st["dead"],
              st["convergence"]), (seeds[it:it + 1], it, 0, n_ant, True))
         walks = naive.walk_colonies(mesh.neighbor, mesh.cost, mesh.nx, mesh.spacing_km,
                                     starts, heads, targets, *steer[:4], want_e, want_p, n_col,
                                     3.0, 2.0, 1, seeds[it], n_ant, max_steps)
+        assert _as_walks(st["paths"], st["lens"], st["costs"]) == walks
         kept = naive.keep_candidates(kept, walks, n_keep)
         want_e, want_p = naive.update_pheromone(want_e, want_p, walks,
                                                 [k[0] if k else None for k in kept], mesh.nx,
-                                                rho, q, lo, hi, rule, True)
-        assert np.array_equal(st["tau_e"], want_e)
-        assert np.array_equal(st["tau_p"], want_p)
+                                                rho, q, lo, hi, rule, clamp)
+        got_e, got_p = _written(st, mesh.nx)
+        assert np.array_equal(got_e, want_e)
+        assert np.array_equal(got_p, want_p)
         assert np.array_equal(st["total"], point_total(want_p))
-    assert st["floor"].any() and not st["floor"].all()  # some tiles were skipped
-    assert st["summed"].any()
+    flat = st["flat"]
+    if lanes > n_col:
+        assert np.all(flat < 0)  # written out for the run-wise update
+    else:  # the ants' corner is written out, the far tiles are flat (at tau_min if bounded)
+        assert (flat < 0).any()
+        far = flat[:, -1]
+        assert np.all(far == np.float32(lo)) if clamp else np.all((far > 0) & (far < lo))
+        assert st["summed"].any() == clamp

@@ -131,7 +131,7 @@ def test_a_warm_replan_starts_from_each_uavs_previous_pheromone(paper, paper_mes
     got = warm.plan(two, np.random.default_rng(2))
 
     given = AntColonies(ants=8, iterations=3)
-    given.tau_edge_, given.tau_point_, given.ids_ = te, tp, two.ids
+    given.warm_start(two.ids, te, tp)
     want = given.plan(two, np.random.default_rng(2))
     cold = AntColonies(ants=8, iterations=3).plan(two, np.random.default_rng(2))
     assert got.convergence == want.convergence

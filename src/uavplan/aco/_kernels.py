@@ -14,7 +14,7 @@ from numba import njit, prange, types
 from numba.core import cgutils
 from numba.extending import intrinsic
 
-from ..mesh import allowed_turn, step_dir
+from ..mesh import DIRS, allowed_turn, step_dir
 
 HEUR_PAPER = 0
 HEUR_COST_TO_GO = 1
@@ -122,6 +122,115 @@ def uniform(key, k):
     return np.float64(z >> np.uint64(11)) * (1.0 / 9007199254740992.0)
 
 
+# -- pheromone by tiles ------------------------------------------------------------------------
+#
+# A colony's pheromone is kept by square tiles of TILE x TILE nodes. A tile is either
+# written out (its values are in tau_e and tau_p; flat[c, t] < 0) or flat: every edge and
+# point value of it equals flat[c, t] >= 0, and the arrays are neither read nor written
+# there. New pheromone is flat at tau_max, so no colony pays for the mesh it never walks:
+# a flat tile no ant deposits on is updated as one value (the same operations, in float32,
+# as each of its values would get); a tile is written out when an ant first deposits on
+# it, and flat again (at tau_min) once the Max-Min bounds have clamped every value of it
+# there.
+
+#: Nodes a side of a pheromone tile.
+TILE = 16
+
+
+def tile_count(nx: int, n_nodes: int) -> int:
+    """Tiles of :data:`TILE` x :data:`TILE` nodes of a mesh ``nx`` nodes wide."""
+    return -(-nx // TILE) * -(-(n_nodes // nx) // TILE)
+
+
+@njit(cache=True, inline="always")
+def _tile_xy(x, y, tiles_x):
+    return (y // TILE) * tiles_x + x // TILE
+
+
+@njit(cache=True, inline="always")
+def _tile(u, nx, tiles_x):
+    return _tile_xy(u % nx, u // nx, tiles_x)
+
+
+@njit(cache=True)
+def _write_tile(c, t, tau_e, tau_p, flat, nx):
+    """Write flat tile ``t`` of colony ``c`` out into the arrays."""
+    v = flat[c, t]
+    tiles_x = (nx + TILE - 1) // TILE
+    ny = tau_p.shape[1] // nx
+    x0, y0 = (t % tiles_x) * TILE, (t // tiles_x) * TILE
+    for y in range(y0, min(y0 + TILE, ny)):
+        for u in range(y * nx + x0, y * nx + min(x0 + TILE, nx)):
+            for d in range(8):
+                tau_e[c, u, d] = v
+            tau_p[c, u] = v
+    flat[c, t] = -1.0
+
+
+@njit(cache=True)
+def write_out(tau_e, tau_p, flat, nx):
+    """Write every flat tile out: afterwards ``tau_e`` and ``tau_p`` hold every value."""
+    for c in range(flat.shape[0]):
+        for t in range(flat.shape[1]):
+            if flat[c, t] >= 0:
+                _write_tile(c, t, tau_e, tau_p, flat, nx)
+
+
+@njit(cache=True)
+def _sum_tiles(t0, t1, tau_p, flat, point_total, summed, nx, tau_min, acc):
+    """``point_total`` of tiles ``t0 .. t1 - 1``: each node's point pheromone summed over the
+    colonies in float64, colony by colony from 0 (flat tiles give their value). A tile
+    whose every colony is flat at ``tau_min``, and was when last summed (``summed[t]``),
+    keeps its sums (the same values, the same order). ``acc``: scratch of ``TILE**2``."""
+    n_col = flat.shape[0]
+    tiles_x = (nx + TILE - 1) // TILE
+    ny = point_total.shape[0] // nx
+    for t in range(t0, t1):
+        low = True
+        for c in range(n_col):
+            low = low and flat[c, t] == tau_min
+        if low and summed[t]:
+            continue
+        summed[t] = low
+        x0, y0 = (t % tiles_x) * TILE, (t // tiles_x) * TILE
+        w = min(x0 + TILE, nx) - x0
+        h = min(y0 + TILE, ny) - y0
+        acc[: w * h] = 0.0
+        for c in range(n_col):
+            f = flat[c, t]
+            if f >= 0:
+                acc[: w * h] += np.float64(f)
+                continue
+            for j in range(h):
+                u = (y0 + j) * nx + x0
+                for i in range(w):
+                    acc[j * w + i] += np.float64(tau_p[c, u + i])
+        for j in range(h):
+            u = (y0 + j) * nx + x0
+            for i in range(w):
+                point_total[u + i] = acc[j * w + i]
+
+
+@njit(cache=True)
+def _sum_all(tau_p, flat, nx):
+    summed = np.zeros(flat.shape[1], dtype=np.bool_)
+    point_total = np.empty(tau_p.shape[1])
+    _sum_tiles(0, flat.shape[1], tau_p, flat, point_total, summed, nx, np.float32(np.nan),
+               np.empty(TILE * TILE))
+    return point_total, summed
+
+
+def pheromone_state(tau_e, tau_p, nx: int, flat=None) -> tuple:
+    """The kernels' ``pheromone`` tuple: the pheromone, its sum over colonies, which tiles
+    are flat (``flat``: none by default, every value written out) and which sums were
+    made with every colony flat at ``tau_min``."""
+    if flat is None:
+        flat = np.full((tau_p.shape[0], tile_count(nx, tau_p.shape[1])), -1.0,
+                       dtype=np.float32)
+    point_total, summed = _sum_all(tau_p, flat, nx)
+    return tau_e, tau_p, point_total, flat, summed
+
+
 # -- the colonies' arguments -------------------------------------------------------------------
 #
 # The kernels take their arrays and scalars in tuples, one per role:
@@ -129,9 +238,9 @@ def uniform(key, k):
 #   team      = (starts, heads, targets, turn)             the query: per colony, and the turn rule
 #   steer     = (heuristic, ctg, ctg_slot, eps, alpha, beta, coupled)  how an ant weighs a move
 #                                                   (Eq. 11; Eq. 10 when coupled)
-#   pheromone = (tau_e, tau_p, point_total, floor, summed) edge and point pheromone, the
+#   pheromone = (tau_e, tau_p, point_total, flat, summed)  edge and point pheromone, the
 #                                                          point pheromone summed over colonies,
-#                                                          and the tiles at the floor (below)
+#                                                          and the flat tiles (below)
 #   rules     = (rho, q, tau_min, tau_max, rule, clamp)    the update (Eqs. 12-18)
 #   walks     = (visited, paths, lens, costs)              this iteration's ants
 #   found     = (cand_paths, cand_lens, cand_costs, dead, convergence)  what the colonies keep
@@ -150,14 +259,15 @@ def _walk_ant(c, a, graph, team, steer, pheromone, seed, seen, stamp, walks, w, 
     move or out of steps). Eq. 10's coupling divides by ``point_total[u] - tau_p[c, u]``,
     the other colonies' point pheromone on ``u`` (``point_total`` is the sum over all
     colonies, taken before the iteration), when ``coupled`` (``steer[6]``) and the team has
-    more than one colony. ``seen`` is its lane's row of visit stamps,
-    ``w``, ``opt``, ``val`` scratch arrays of 8.
+    more than one colony. A flat tile's pheromone is read from ``flat``. ``seen`` is its
+    lane's row of visit stamps, ``w``, ``opt``, ``val`` scratch arrays of 8.
     """
     neighbor, cost, nx, spacing = graph
     starts, heads, targets, turn = team
     heuristic, ctg, ctg_slot, eps, alpha, beta, coupling = steer
-    tau_e, tau_p, point_total = pheromone[0], pheromone[1], pheromone[2]
+    tau_e, tau_p, point_total, flat = pheromone[0], pheromone[1], pheromone[2], pheromone[3]
     paths, lens, costs = walks[1], walks[2], walks[3]
+    tiles_x = (nx + TILE - 1) // TILE
     n_uav = starts.shape[0]
     slot = ctg_slot[c]
     target = targets[c]
@@ -168,6 +278,8 @@ def _walk_ant(c, a, graph, team, steer, pheromone, seed, seen, stamp, walks, w, 
     tx = (target % nx) * spacing
     ty = (target // nx) * spacing
     s = starts[c]
+    x = s % nx
+    y = s // nx
     seen[s] = stamp
     paths[c, a, 0] = s
     total_cost = 0.0
@@ -195,6 +307,7 @@ def _walk_ant(c, a, graph, team, steer, pheromone, seed, seen, stamp, walks, w, 
         if m == 0:
             alive = False
             break
+        f_s = flat[c, _tile_xy(x, y, tiles_x)]
         total = 0.0
         for i in range(m):
             d = opt[i]
@@ -204,9 +317,10 @@ def _walk_ant(c, a, graph, team, steer, pheromone, seed, seen, stamp, walks, w, 
             else:
                 dist = np.hypot((u % nx) * spacing - tx, (u // nx) * spacing - ty)
                 eta = 1.0 / (max(cost[s, d], 1e-12) * max(dist, 0.5 * spacing))
-            tau = np.float64(tau_e[c, s, d])
+            tau = np.float64(f_s if f_s >= 0 else tau_e[c, s, d])
             if coupled:
-                other = point_total[u] - np.float64(tau_p[c, u])
+                f_u = flat[c, _tile_xy(x + DIRS[d, 0], y + DIRS[d, 1], tiles_x)]
+                other = point_total[u] - np.float64(f_u if f_u >= 0 else tau_p[c, u])
                 tau = tau * (n_uav - 1) / max(other, 1e-30)
             total += _pow(tau, alpha) * _pow(eta, beta)
             w[i] = total
@@ -223,6 +337,8 @@ def _walk_ant(c, a, graph, team, steer, pheromone, seed, seen, stamp, walks, w, 
         paths[c, a, k] = u
         seen[u] = stamp
         s = u
+        x += DIRS[d, 0]
+        y += DIRS[d, 1]
         hd = d
     lens[c, a] = k + 1
     costs[c, a] = total_cost if alive else np.inf
@@ -335,43 +451,18 @@ def _update_run(s, e, tau_e, tau_p, paths, lens, amounts, cand_paths, cand_lens,
                 tp[i] = min(max(tp[i], tmin), tmax)
 
 
-#: Nodes a side of the square tiles the Max-Min update skips while they rest at the floor.
-TILE = 16
-
-
-def tile_count(nx: int, n_nodes: int) -> int:
-    """Tiles of :data:`TILE` x :data:`TILE` nodes of a mesh ``nx`` nodes wide."""
-    return -(-nx // TILE) * -(-(n_nodes // nx) // TILE)
-
-
-def pheromone_state(tau_e, tau_p, nx: int, floor=None) -> tuple:
-    """The kernels' ``pheromone`` tuple: the pheromone, its sum over colonies, which tiles
-    rest at the floor (``floor``: none by default) and which sums were made so."""
-    tiles = tile_count(nx, tau_p.shape[1])
-    if floor is None:
-        floor = np.zeros((tau_p.shape[0], tiles), dtype=np.bool_)
-    return (tau_e, tau_p, tau_p.sum(axis=0, dtype=np.float64), floor,
-            np.zeros(tiles, dtype=np.bool_))
-
-
-@njit(cache=True, inline="always")
-def _tile(u, nx, tiles_x):
-    return (u // nx) // TILE * tiles_x + (u % nx) // TILE
-
-
 @njit(cache=True)
 def _update_colony(c, tau_e, tau_p, paths, lens, amounts, cand_paths, cand_lens, nx, keep,
-                   tau_min, tau_max, clamp, floor):
-    """:func:`_update_run` of one whole colony, by tiles of :data:`TILE` x :data:`TILE`
-    nodes: with the Max-Min bounds, a tile whose every value is ``tau_min`` (``floor[c,
-    tile]``) and that no ant deposits on stays ``tau_min`` exactly (``tau_min * keep`` is
-    clamped back), so it is skipped; the other values get the same operations in the same
-    order."""
+                   tau_min, tau_max, clamp, flat):
+    """:func:`_update_run` of one whole colony, tile by tile: a flat tile no ant deposits on
+    gets the update as its one value; one an ant deposits on is written out first; a
+    written tile that the Max-Min bounds clamp to ``tau_min`` throughout turns flat. Every
+    value gets the same operations in the same order as when written out."""
     n_nodes = tau_p.shape[1]
     n_ant = paths.shape[1]
     tiles_x = (nx + TILE - 1) // TILE
     ny = n_nodes // nx
-    n_tiles = floor.shape[1]
+    n_tiles = flat.shape[1]
     tmin = np.float32(tau_min)
     tmax = np.float32(tau_max)
     touched = np.zeros(n_tiles, dtype=np.bool_)
@@ -385,8 +476,12 @@ def _update_colony(c, tau_e, tau_p, paths, lens, amounts, cand_paths, cand_lens,
     te = tau_e[c].reshape(-1)
     tp = tau_p[c]
     for t in range(n_tiles):
-        if floor[c, t] and not touched[t]:
-            continue
+        if flat[c, t] >= 0:
+            if not touched[t]:
+                v = flat[c, t] * keep
+                flat[c, t] = min(max(v, tmin), tmax) if clamp else v
+                continue
+            _write_tile(c, t, tau_e, tau_p, flat, nx)
         x0, y0 = (t % tiles_x) * TILE, (t // tiles_x) * TILE
         for y in range(y0, min(y0 + TILE, ny)):
             for u in range(y * nx + x0, y * nx + min(x0 + TILE, nx)):
@@ -397,7 +492,7 @@ def _update_colony(c, tau_e, tau_p, paths, lens, amounts, cand_paths, cand_lens,
     if not clamp:
         return
     for t in range(n_tiles):
-        if floor[c, t] and not touched[t]:
+        if flat[c, t] >= 0:
             continue
         low = True
         x0, y0 = (t % tiles_x) * TILE, (t // tiles_x) * TILE
@@ -410,7 +505,8 @@ def _update_colony(c, tau_e, tau_p, paths, lens, amounts, cand_paths, cand_lens,
                 v = min(max(tp[u], tmin), tmax)
                 tp[u] = v
                 low = low and v == tmin
-        floor[c, t] = low
+        if low:
+            flat[c, t] = tmin
 
 
 @njit(cache=True, parallel=True)
@@ -427,10 +523,10 @@ def update_pheromone(pheromone, rules, walks, found, nx):
     through its deposits again), and a lane done with its run takes the blocks left in the
     others'. The result depends neither on the lanes nor on which lane updates a block.
     With at least as many colonies as lanes a block is a colony, updated by tiles
-    (:func:`_update_colony`: tiles resting at the floor are skipped). ``point_total`` is not
-    summed again here (see :func:`colony_iterations`).
+    (:func:`_update_colony`); with fewer, every tile is written out first (a block may split
+    one). ``point_total`` is not summed again here (see :func:`colony_iterations`).
     """
-    tau_e, tau_p, floor = pheromone[0], pheromone[1], pheromone[3]
+    tau_e, tau_p, flat = pheromone[0], pheromone[1], pheromone[3]
     rho, q, tau_min, tau_max, rule, clamp = rules
     visited, paths, lens, costs = walks
     cand_paths, cand_lens, cand_costs = found[0], found[1], found[2]
@@ -442,17 +538,18 @@ def update_pheromone(pheromone, rules, walks, found, nx):
     claims = _new_claims(n_lanes)
     _reset_claims(claims, n_lanes, n_blocks)
     by_colony = tau_p.shape[0] >= n_lanes
+    if not by_colony:
+        write_out(tau_e, tau_p, flat, nx)
     for lane in prange(n_lanes):
         b, k = _next_claim(claims, lane, 0, n_lanes, n_blocks)
         while b >= 0:
             if by_colony:
                 _update_colony(b, tau_e, tau_p, paths, lens, amounts, cand_paths, cand_lens,
-                               nx, keep, tau_min, tau_max, clamp, floor)
+                               nx, keep, tau_min, tau_max, clamp, flat)
             else:
                 _update_run(b * pairs // n_blocks, (b + 1) * pairs // n_blocks, tau_e, tau_p,
                             paths, lens, amounts, cand_paths, cand_lens, nx, keep, tau_min,
                             tau_max, clamp)
-                floor[:, :] = False  # a block may split a tile
             b, k = _next_claim(claims, lane, k, n_lanes, n_blocks)
 
 
@@ -508,21 +605,20 @@ def colony_iterations(graph, team, steer, pheromone, rules, walks, found, batch)
     iteration. Iteration ``it`` stamps its visits from ``it * n_colonies * n_ants``.
 
     Three parallel sections per iteration, each over the lanes (``visited.shape[0]``):
-    the walks, the update and the sum (tile by tile; ``summed[t]``: tile ``t`` was last
-    summed with every colony at the floor); the candidates are kept between the first two,
-    serially. The walks read the pheromone of the previous iteration only, so the ants run
-    independently. Walking an iteration's ants in several calls (``update`` on the last)
-    gives the same result as one call, and so does running the iterations one call at a
-    time; the caller may stop between calls.
+    the walks, the update and the sum (tile by tile, :func:`_sum_tiles`); the candidates
+    are kept between the first two, serially. The walks read the pheromone of the previous
+    iteration only, so the ants run independently. Walking an iteration's ants in several
+    calls (``update`` on the last) gives the same result as one call, and so does running
+    the iterations one call at a time; the caller may stop between calls.
     """
-    tau_p, point_total, floor, summed = pheromone[1], pheromone[2], pheromone[3], pheromone[4]
+    tau_p, point_total, flat, summed = pheromone[1], pheromone[2], pheromone[3], pheromone[4]
     visited, paths, lens, costs = walks
     cand_paths, cand_lens, cand_costs, dead, convergence = found
     seeds, it0, a0, a1, update = batch
     nx = graph[2]
     n_col, n_ant = costs.shape
-    n = tau_p.shape[1]
     n_lanes = visited.shape[0]
+    tmin = np.float32(rules[2])
     claims = _new_claims(n_lanes)
     for i in range(seeds.shape[0]):
         it = it0 + i
@@ -539,22 +635,8 @@ def colony_iterations(graph, team, steer, pheromone, rules, walks, found, batch)
             convergence[it, c] = cand_costs[c, 0]
         if update:
             update_pheromone(pheromone, rules, walks, found, nx)
-            # the sum again, tile by tile; a tile whose every colony rests at the floor, and
-            # did when it was last summed, keeps its sums (the same values, the same order)
-            n_tiles = floor.shape[1]
-            tiles_x = (nx + TILE - 1) // TILE
-            ny = n // nx
+            # the sum again, tile by tile
+            n_tiles = flat.shape[1]
             for lane in prange(n_lanes):
-                for t in range(lane * n_tiles // n_lanes, (lane + 1) * n_tiles // n_lanes):
-                    low = True
-                    for c in range(n_col):
-                        low = low and floor[c, t]
-                    if low and summed[t]:
-                        continue
-                    summed[t] = low
-                    x0, y0 = (t % tiles_x) * TILE, (t // tiles_x) * TILE
-                    for y in range(y0, min(y0 + TILE, ny)):
-                        for u in range(y * nx + x0, y * nx + min(x0 + TILE, nx)):
-                            point_total[u] = 0.0
-                            for c in range(n_col):
-                                point_total[u] += np.float64(tau_p[c, u])
+                _sum_tiles(lane * n_tiles // n_lanes, (lane + 1) * n_tiles // n_lanes, tau_p,
+                           flat, point_total, summed, nx, tmin, np.empty(TILE * TILE))

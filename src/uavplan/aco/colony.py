@@ -122,8 +122,7 @@ class AntColonies:
         self.max_min = max_min
         self.explore = explore
         self.coupling = coupling
-        self.tau_edge_: np.ndarray | None = None
-        self.tau_point_: np.ndarray | None = None
+        self._tau: tuple | None = None  # (edge, point, flat tiles, nx) of colonies ids_
         self.ids_: tuple | None = None
 
     @classmethod
@@ -156,39 +155,55 @@ class AntColonies:
 
     def clear(self) -> None:
         """Forget the pheromone; the next solve starts cold."""
-        self.tau_edge_ = None
-        self.tau_point_ = None
+        self._tau = None
         self.ids_ = None
 
-    def _pheromone(self, ids: tuple, n_nodes: int) -> tuple[np.ndarray, np.ndarray]:
-        """The pheromone of colonies ``ids``: what each had after the last solve (warm
-        start), ``tau_max`` for a colony new to it or a changed mesh."""
-        te, tp, old = self.tau_edge_, self.tau_point_, self.ids_
-        if te is not None and old == ids and te.shape[1] == n_nodes:
-            return te, tp
-        new_te = np.empty((len(ids), n_nodes, 8), dtype=np.float32)
-        new_tp = np.empty((len(ids), n_nodes), dtype=np.float32)
-        new_te.fill(self.tau_max)
-        new_tp.fill(self.tau_max)
-        if te is not None and te.shape[1] == n_nodes:
-            row = {key: k for k, key in enumerate(old)}
+    @property
+    def tau_edge_(self) -> np.ndarray | None:
+        """The edge pheromone after the last solve, ``[colony, node, heading]`` (written out
+        whole: the kernels keep the tiles nobody walked as one value each)."""
+        return None if self._tau is None else self._written()[0]
+
+    @property
+    def tau_point_(self) -> np.ndarray | None:
+        """The point pheromone after the last solve, ``[colony, node]`` (written out whole)."""
+        return None if self._tau is None else self._written()[1]
+
+    def warm_start(self, ids: tuple, tau_edge: np.ndarray, tau_point: np.ndarray) -> None:
+        """Start the next solve's colonies ``ids`` from this pheromone (as if left by a solve)."""
+        self._tau, self.ids_ = (tau_edge, tau_point, None, None), tuple(ids)
+
+    def _written(self) -> tuple[np.ndarray, np.ndarray]:
+        te, tp, flat, nx = self._tau
+        if flat is not None:
+            K.write_out(te, tp, flat, nx)
+        return te, tp
+
+    def _pheromone(self, ids: tuple, mesh) -> tuple:
+        """The pheromone of colonies ``ids`` (edge, point, flat tiles): what each had after
+        the last solve (warm start), flat at ``tau_max`` for a colony new to it or a
+        changed mesh."""
+        n_nodes, tiles = mesh.n_nodes, K.tile_count(mesh.nx, mesh.n_nodes)
+        te, tp, flat, nx = self._tau or (None,) * 4
+        if te is not None and (te.shape[1] != n_nodes or nx not in (None, mesh.nx)):
+            te = None  # another mesh
+        if te is not None and flat is None:  # given whole (warm_start): every tile written
+            flat = np.full((len(self.ids_), tiles), -1.0, dtype=np.float32)
+        if te is not None and self.ids_ == ids:
+            self._tau = (te, tp, flat, mesh.nx)
+            return te, tp, flat
+        # np.empty: the pages of a flat tile are never touched
+        new = (np.empty((len(ids), n_nodes, 8), dtype=np.float32),
+               np.empty((len(ids), n_nodes), dtype=np.float32),
+               np.full((len(ids), tiles), self.tau_max, dtype=np.float32))
+        if te is not None:
+            row = {key: k for k, key in enumerate(self.ids_)}
             for c, key in enumerate(ids):
                 if key in row:
-                    new_te[c] = te[row[key]]
-                    new_tp[c] = tp[row[key]]
-        self.tau_edge_, self.tau_point_, self.ids_ = new_te, new_tp, ids
-        return new_te, new_tp
-
-    def _floor(self, tp: np.ndarray, mesh) -> np.ndarray:
-        """Which tiles of each colony rest at ``tau_min`` (see the kernels' update): kept
-        with the pheromone it describes, all false for pheromone new to it."""
-        tiles = K.tile_count(mesh.nx, mesh.n_nodes)
-        kept = getattr(self, "_floor_of", None)
-        if kept is not None and kept[0] is tp and kept[1].shape == (tp.shape[0], tiles):
-            return kept[1]
-        floor = np.zeros((tp.shape[0], tiles), dtype=np.bool_)
-        self._floor_of = (tp, floor)
-        return floor
+                    for was, now in zip((te, tp, flat), new, strict=True):
+                        now[c] = was[row[key]]
+        self._tau, self.ids_ = (*new, mesh.nx), ids
+        return new
 
     def plan(self, query: Query, rng: np.random.Generator, stop: Stop = NEVER) -> PlannerResult:
         """The :class:`~uavplan.planners.Planner` protocol: :meth:`solve` the query, each
@@ -238,8 +253,8 @@ class AntColonies:
         starts = np.asarray(starts, dtype=np.int64)
         heads = np.asarray(heads, dtype=np.int64)
         targets = np.asarray(targets, dtype=np.int64)
-        te, tp = self._pheromone(tuple(range(n_col)) if ids is None else tuple(ids),
-                                 mesh.n_nodes)
+        te, tp, flat = self._pheromone(tuple(range(n_col)) if ids is None else tuple(ids),
+                                       mesh)
         if self.heuristic == "cost-to-go":
             heur = K.HEUR_COST_TO_GO
             if ctg is None:
@@ -274,7 +289,7 @@ class AntColonies:
         graph = (mesh.neighbor, mesh.cost, mesh.nx, mesh.spacing_km)
         team = (starts, heads, targets, turn)
         steer = (heur, ctg, ctg_slot, eps, self.alpha, self.beta, self.coupling)
-        pheromone = K.pheromone_state(te, tp, mesh.nx, self._floor(tp, mesh))
+        pheromone = K.pheromone_state(te, tp, mesh.nx, flat)
         rules = (self.rho, self.q, self.tau_min, self.tau_max, rule, self.max_min)
         seeds = rng.integers(0, 2**64, size=self.iterations, dtype=np.uint64)
         # one kernel call walks at most about STEP_BUDGET ant-steps (several iterations when
