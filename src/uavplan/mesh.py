@@ -10,7 +10,7 @@ from numba import njit
 
 from .costing import eq3, keep_out_share
 from .flight import TurnLimit
-from .threats import SAMPLE_T, ThreatDisc, threat_density
+from .threats import SAMPLE_T, ThreatDisc, density_at
 
 __all__ = ["DIRS", "DIR_OF", "Mesh", "turn_steps", "allowed_turn", "step_dir"]
 
@@ -92,7 +92,7 @@ class Mesh:
         self.penalty = np.zeros((self.n_nodes, 8))
         for t in self.threats:
             self._accumulate(t, self._reach(t))
-        self._refresh(n)
+        self._refresh(slice(None))  # every node (a slice: no copies)
 
     @classmethod
     def from_scenario(cls, scenario, include_popups: bool = False) -> Mesh:
@@ -177,11 +177,11 @@ class Mesh:
         py = (self.iy[nodes] * h)[:, None, None]
         xs = px + SAMPLE_T * (DIRS[:, 0] * h)[:, None]
         ys = py + SAMPLE_T * (DIRS[:, 1] * h)[:, None]
-        self._threat_sum[nodes] += t.grade * threat_density(xs, ys, t).sum(axis=2)
-        near = np.hypot(xs - t.x_km, ys - t.y_km) < t.radius_km + self.keep_out_margin_km
-        self._near[nodes] += near.any(axis=2)
+        dist = np.hypot(xs - t.x_km, ys - t.y_km)
+        self._threat_sum[nodes] += t.grade * density_at(dist, t.radius_km).sum(axis=2)
+        self._near[nodes] += (dist < t.radius_km + self.keep_out_margin_km).any(axis=2)
 
-    def _refresh(self, nodes: np.ndarray) -> None:
+    def _refresh(self, nodes: np.ndarray | slice) -> None:
         f = self.threat_weight
         tc = self.step_km * self._threat_sum[nodes]
         self.threat_cost[nodes] = np.where(self._valid[nodes], tc, np.inf)

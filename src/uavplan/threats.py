@@ -6,7 +6,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["ThreatDisc", "SAMPLE_T", "threat_density", "segment_threat_cost", "segment_near"]
+__all__ = ["ThreatDisc", "SAMPLE_T", "threat_density", "density_at", "segment_threat_cost",
+           "segment_near"]
 
 #: Eq. 2 samples each segment at these fractions of its length.
 SAMPLE_T = np.array([0.1, 0.3, 0.5, 0.7, 0.9])
@@ -24,9 +25,17 @@ class ThreatDisc:
 
 def threat_density(x: np.ndarray, y: np.ndarray, threat: ThreatDisc) -> np.ndarray:
     """``g_k`` at points: ``1 / max(d / R, 1e-3)^4`` inside the threat, else 0."""
-    d = np.hypot(x - threat.x_km, y - threat.y_km) / threat.radius_km
-    g = 1.0 / np.maximum(d, 1e-3) ** 4
-    return np.where(d < 1.0, g, 0.0)
+    return density_at(np.hypot(x - threat.x_km, y - threat.y_km), threat.radius_km)
+
+
+def density_at(dist_km: np.ndarray, radius_km: float) -> np.ndarray:
+    """``g_k`` at points ``dist_km`` from the centre of a threat of radius ``radius_km``
+    (the power taken only inside it)."""
+    d = dist_km / radius_km
+    inside = d < 1.0
+    g = np.zeros_like(d)
+    g[inside] = 1.0 / np.maximum(d[inside], 1e-3) ** 4
+    return g
 
 
 def _samples(p: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
