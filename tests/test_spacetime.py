@@ -102,7 +102,8 @@ def test_timed_search_matches_the_twin():
         skip = np.zeros(2, dtype=np.bool_)
         path = ST.timed_astar(mesh.neighbor, mesh.cost, mesh.step_km, mesh.nx,
                               mesh.spacing_km, h, start, -1, target, 1, 0.0, 4.0, *grid,
-                              1.5, 0.4, skip, skip, skip, 0.0, 10**7, 1.5, 0.0)
+                              1.5, 0.4, skip, skip, skip, 0.0, 10**7, 1.5, 0.0,
+                              ST.search_work(mesh.n_nodes))
         want = naive.timed_path_cost(mesh.neighbor, mesh.cost, mesh.step_km, mesh.nx,
                                      mesh.spacing_km, start, -1, target, 1, 0.0, 4.0,
                                      samples, 1.5, 0.4)

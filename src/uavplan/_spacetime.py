@@ -21,6 +21,8 @@ whenever that is allowed, so that speeds change only where they must.
 
 from __future__ import annotations
 
+import threading
+
 import numpy as np
 from numba import njit
 
@@ -310,10 +312,27 @@ def _is_blocked(head, meta, samples, nxt, px, py, t, radius, half, skip):
     return False
 
 
+_WORK = threading.local()
+
+
+def search_work(n_nodes: int) -> tuple:
+    """Scratch arrays of :func:`timed_astar` on a mesh of ``n_nodes`` nodes, kept (per
+    thread) for the next search: clearing eight states a node for every search cost more
+    than most searches (100 UAVs on 501 x 501: 48 MB a search)."""
+    work = getattr(_WORK, "arrays", None)
+    states = 8 * n_nodes + 1
+    if work is None or work[1].shape[0] != states:
+        cap = 16 * n_nodes + 16
+        work = (np.zeros(states + 1, dtype=np.int64), np.empty(states), np.empty(states),
+                np.empty(states, dtype=np.int64), np.empty(cap), np.empty(cap, dtype=np.int64))
+        _WORK.arrays = work
+    return work
+
+
 @njit(cache=True)
 def timed_astar(neighbor, cost, step_km, nx, spacing, h, start, head, target, turn, t0_s,
                 s_per_km, head_g, meta, samples, nxt, radius, half, skip_start, skip_end,
-                skip_path, exempt_km, budget, near_radius, near_km):
+                skip_path, exempt_km, budget, near_radius, near_km, work):
     """The cheapest path ``start -> target`` (moves obeying the turning rule, ``head`` the
     heading into ``start``) whose moves (at :data:`EDGE_CHECKS` points each, the last its
     node) are not blocked when a UAV leaving ``start`` at
@@ -324,16 +343,17 @@ def timed_astar(neighbor, cost, step_km, nx, spacing, h, start, head, target, tu
     of them the clearance is ``near_radius`` instead of ``radius`` (a wide berth away from
     the ends keeps the path clear when it is flown a little faster or slower than assumed;
     at the ends there may be no room for it). Returns the nodes (empty when none is found
-    within ``budget`` expansions)."""
+    within ``budget`` expansions). ``work`` is :func:`search_work`'s scratch."""
     n = neighbor.shape[0]
-    g = np.full(n * 8 + 1, np.inf)
-    length = np.zeros(n * 8 + 1)
-    parent = np.full(n * 8 + 1, -1, dtype=np.int64)
-    cap = 16 * n + 16
-    keys = np.empty(cap)
-    items = np.empty(cap, dtype=np.int64)
+    stamp, g, length, parent, keys, items = work
+    cap = keys.shape[0]
+    stamp[-1] += 1  # this search's stamp: a state's g is set only where it is the stamp
+    now = stamp[-1]
     root = n * 8  # the start, with its own heading
+    stamp[root] = now
     g[root] = 0.0
+    length[root] = 0.0
+    parent[root] = -1
     size = _heap_push(keys, items, np.int64(0), h[start], np.int64(root))
     sx, sy = (start % nx) * spacing, (start // nx) * spacing
     tx, ty = (target % nx) * spacing, (target // nx) * spacing
@@ -363,7 +383,7 @@ def timed_astar(neighbor, cost, step_km, nx, spacing, h, start, head, target, tu
                 continue
             gu = g[key] + cost[node, d]
             ku = u * 8 + d
-            if not gu < g[ku]:
+            if stamp[ku] == now and not gu < g[ku]:
                 continue
             # no loop back onto the path's last LOOP_CHECK nodes (a path visits a node once)
             back = key
@@ -400,6 +420,7 @@ def timed_astar(neighbor, cost, step_km, nx, spacing, h, start, head, target, tu
                     break
             if hit:
                 continue
+            stamp[ku] = now
             g[ku] = gu
             length[ku] = su
             parent[ku] = key

@@ -263,7 +263,8 @@ def _timed_reroute(query: Query, k: int, flown: Flown, scheduler, separation_km:
                               separation_km + max(REROUTE_BERTH_KM, mesh.spacing_km),
                               retiming.SAMPLE_S / 2.0, skip[0], skip[1], own, separation_km,
                               REROUTE_BUDGET * mesh.n_nodes * 8,
-                              separation_km + retiming.TIGHT_KM, 3.0 * separation_km)
+                              separation_km + retiming.TIGHT_KM, 3.0 * separation_km,
+                              ST.search_work(mesh.n_nodes))
         path = _without_loops(mesh, path, int(query.headings[k]), query.turn)
         if len(path) == 0:
             break  # the last path found stands
@@ -545,4 +546,5 @@ def warm_up() -> None:
     h = S.node_cost_to_go(mesh.neighbor, mesh.cost, 8, np.zeros(mesh.n_nodes, dtype=np.bool_))
     skip = np.zeros(2, dtype=np.bool_)
     ST.timed_astar(mesh.neighbor, mesh.cost, mesh.step_km, mesh.nx, mesh.spacing_km, h, 0, -1,
-                   8, 1, 0.0, 4.0, *grid, 1.0, 0.25, skip, skip, skip, 1.0, 100, 1.0, 1.0)
+                   8, 1, 0.0, 4.0, *grid, 1.0, 0.25, skip, skip, skip, 1.0, 100, 1.0, 1.0,
+                   ST.search_work(mesh.n_nodes))
