@@ -10,6 +10,7 @@ heading yet" (the first move is free).
 from __future__ import annotations
 
 import numpy as np
+from llvmlite import ir
 from numba import njit, prange, types
 from numba.core import cgutils
 from numba.extending import intrinsic
@@ -56,6 +57,52 @@ def _fetch_add(typingctx, counter, index, value):
         ary = context.make_array(ary_t)(context, builder, args[0])
         ptr = cgutils.get_item_pointer(context, builder, ary_t, ary, [args[1]])
         return builder.atomic_rmw("add", ptr, args[2], "monotonic")
+
+    return sig, codegen
+
+
+@intrinsic
+def _done_add(typingctx, counter, index):
+    """``counter[index] += 1`` as one atomic step that publishes the lane's writes before it
+    (acquire-release: the lane that sees the count also sees them)."""
+    if not (isinstance(counter, types.Array) and counter.dtype == types.int64):
+        return None
+    sig = types.int64(counter, types.intp)
+
+    def codegen(context, builder, signature, args):
+        ary_t = signature.args[0]
+        ary = context.make_array(ary_t)(context, builder, args[0])
+        ptr = cgutils.get_item_pointer(context, builder, ary_t, ary, [args[1]])
+        return builder.atomic_rmw("add", ptr, ir.Constant(ir.IntType(64), 1), "acq_rel")
+
+    return sig, codegen
+
+
+@intrinsic
+def _load_acquire(typingctx, counter, index):
+    """``counter[index]`` read atomically, seeing the writes published before it."""
+    if not (isinstance(counter, types.Array) and counter.dtype == types.int64):
+        return None
+    sig = types.int64(counter, types.intp)
+
+    def codegen(context, builder, signature, args):
+        ary_t = signature.args[0]
+        ary = context.make_array(ary_t)(context, builder, args[0])
+        ptr = cgutils.get_item_pointer(context, builder, ary_t, ary, [args[1]])
+        return builder.load_atomic(ptr, "acquire", 8)
+
+    return sig, codegen
+
+
+@intrinsic
+def _sched_yield(typingctx):
+    """The C library's ``sched_yield()``: the core goes to another runnable thread, if any."""
+    sig = types.int32()
+
+    def codegen(context, builder, signature, args):
+        fn = cgutils.get_or_insert_function(builder.module,
+                                            ir.FunctionType(ir.IntType(32), []), "sched_yield")
+        return builder.call(fn, [])
 
     return sig, codegen
 
@@ -168,12 +215,17 @@ def _write_tile(c, t, tau_e, tau_p, flat, nx):
 
 
 @njit(cache=True)
+def _write_colony(c, tau_e, tau_p, flat, nx):
+    for t in range(flat.shape[1]):
+        if flat[c, t] >= 0:
+            _write_tile(c, t, tau_e, tau_p, flat, nx)
+
+
+@njit(cache=True)
 def write_out(tau_e, tau_p, flat, nx):
     """Write every flat tile out: afterwards ``tau_e`` and ``tau_p`` hold every value."""
     for c in range(flat.shape[0]):
-        for t in range(flat.shape[1]):
-            if flat[c, t] >= 0:
-                _write_tile(c, t, tau_e, tau_p, flat, nx)
+        _write_colony(c, tau_e, tau_p, flat, nx)
 
 
 @njit(cache=True)
@@ -345,27 +397,37 @@ def _walk_ant(c, a, graph, team, steer, pheromone, seed, seen, stamp, walks, w, 
 
 
 @njit(cache=True)
-def _walk_lane(lane, graph, team, steer, pheromone, seed, walks, stamp0, a0, a1, claims):
-    """Lane ``lane``'s walks among ants ``a0 .. a1 - 1`` of every colony: the (colony, ant)
-    pairs are split into one contiguous run per lane, so that a lane reads the pheromone of
-    few colonies and its share of it stays in its core's cache; a lane done with its run
-    walks the ants still left in the others' (see :func:`_next_claim`). Ant ``a`` of colony
-    ``c`` stamps its visits with ``stamp0 + c * n_ants + a + 1`` in ``visited[lane]``."""
-    visited, paths = walks[0], walks[1]
-    n_lanes = visited.shape[0]
-    n_ant = paths.shape[1]
-    per = a1 - a0
-    w = np.empty(8)
-    opt = np.empty(8, dtype=np.int64)
-    val = np.empty(8)
-    n_all = paths.shape[0] * per
-    i, k = _next_claim(claims, lane, 0, n_lanes, n_all)
-    while i >= 0:
-        c = i // per
-        a = a0 + i % per
-        _walk_ant(c, a, graph, team, steer, pheromone, seed, visited[lane],
-                  stamp0 + c * n_ant + a + 1, walks, w, opt, val)
-        i, k = _next_claim(claims, lane, k, n_lanes, n_all)
+def _amounts_of(c, costs, cand_costs, q, rule, out):
+    """Row ``c`` of :func:`_deposit_amounts` into ``out``."""
+    n_ant = costs.shape[1]
+    out[c, :] = 0.0
+    if rule == RULE_GLOBAL_BEST:
+        if cand_costs[c, 0] < np.inf:
+            out[c, n_ant] = q / max(cand_costs[c, 0], 1e-12)
+        return
+    n_alive = 0
+    mean = 0.0
+    best = np.inf
+    best_a = -1
+    for a in range(n_ant):
+        if costs[c, a] < np.inf:
+            n_alive += 1
+            mean += costs[c, a]
+            if costs[c, a] < best:
+                best = costs[c, a]
+                best_a = a
+    if n_alive == 0:
+        return
+    mean /= n_alive
+    for a in range(n_ant):
+        j = costs[c, a]
+        if not j < np.inf:
+            continue
+        if rule == RULE_ITERATION_BEST and a != best_a:
+            continue
+        if rule == RULE_BELOW_MEAN and j > mean:
+            continue
+        out[c, a] = q / max(j, 1e-12)
 
 
 @njit(cache=True)
@@ -374,35 +436,9 @@ def _deposit_amounts(costs, cand_costs, q, rule):
     ``out[c, a]`` for ant ``a`` of colony ``c``, ``out[c, n_ants]`` for the colony's best
     candidate (the global-best rule). See :func:`update_pheromone`."""
     n_col, n_ant = costs.shape
-    out = np.zeros((n_col, n_ant + 1))
+    out = np.empty((n_col, n_ant + 1))
     for c in range(n_col):
-        if rule == RULE_GLOBAL_BEST:
-            if cand_costs[c, 0] < np.inf:
-                out[c, n_ant] = q / max(cand_costs[c, 0], 1e-12)
-            continue
-        n_alive = 0
-        mean = 0.0
-        best = np.inf
-        best_a = -1
-        for a in range(n_ant):
-            if costs[c, a] < np.inf:
-                n_alive += 1
-                mean += costs[c, a]
-                if costs[c, a] < best:
-                    best = costs[c, a]
-                    best_a = a
-        if n_alive == 0:
-            continue
-        mean /= n_alive
-        for a in range(n_ant):
-            j = costs[c, a]
-            if not j < np.inf:
-                continue
-            if rule == RULE_ITERATION_BEST and a != best_a:
-                continue
-            if rule == RULE_BELOW_MEAN and j > mean:
-                continue
-            out[c, a] = q / max(j, 1e-12)
+        _amounts_of(c, costs, cand_costs, q, rule, out)
     return out
 
 
@@ -593,6 +629,130 @@ def _keep_one(c, paths, lens, costs, cand_paths, cand_lens, cand_costs, a0, a1):
             cand_paths[c, pos, i] = paths[c, a, i]
 
 
+#: Phases of an iteration: the walks, the candidates kept (and, with at least as many
+#: colonies as lanes, each colony's update), the run-wise update, the sums.
+PHASES = 4
+#: Polls a lane makes of a phase's count of finished items before it yields its core at
+#: every poll (to other work on the machine, if any; else the poll goes on at once).
+SPIN_POLLS = 64
+
+
+@njit(cache=True)
+def _phases(n_it, n_col, per, n_tiles, n_lanes, update):
+    """The work of ``n_it`` iterations in phases (:data:`PHASES` an iteration): each
+    phase's items, its claim counters (:func:`_reset_claims`) and its count of finished
+    items, one cache line each."""
+    n_p = n_it * PHASES
+    items = np.zeros(n_p, dtype=np.int64)
+    claims = np.empty((n_p, n_lanes * CLAIM_STRIDE), dtype=np.int64)
+    done = np.zeros(n_p * CLAIM_STRIDE, dtype=np.int64)
+    for i in range(n_it):
+        p = i * PHASES
+        items[p] = n_col * per
+        items[p + 1] = n_col
+        if update:
+            items[p + 2] = max(n_col, n_lanes) if n_col < n_lanes else 0
+            items[p + 3] = n_tiles
+        for k in range(PHASES):
+            _reset_claims(claims[p + k], n_lanes, items[p + k])
+    return items, claims, done
+
+
+@njit(cache=True)
+def _new_amounts(n_col, n_ant):
+    return np.zeros((n_col, n_ant + 1))
+
+
+@njit(cache=True)
+def _finished(done, p, items):
+    """Wait until every item of phase ``p`` is finished (whoever claimed it): a lane never
+    waits for another lane to arrive, only for the items claimed to be done, so a lane
+    that a busy core holds back is not waited for unless it holds an item."""
+    polls = 0
+    while _load_acquire(done, p * CLAIM_STRIDE) < items[p]:
+        polls += 1
+        if polls > SPIN_POLLS:
+            _sched_yield()
+
+
+@njit(cache=True)
+def _lane(lane, graph, team, steer, pheromone, rules, walks, found, batch, amounts, sync):
+    """Lane ``lane``'s share of :func:`colony_iterations`: phase after phase, it claims
+    items (its own run first, then the others', :func:`_next_claim`), does them, counts
+    each done, and waits for the phase to be finished before the next."""
+    items, claims, done = sync
+    tau_e, tau_p, point_total, flat, summed = pheromone
+    rho, q, tau_min, tau_max, rule, clamp = rules
+    visited, paths, lens, costs = walks
+    cand_paths, cand_lens, cand_costs, dead, convergence = found
+    seeds, it0, a0, a1, update = batch
+    nx = graph[2]
+    n_col, n_ant = costs.shape
+    n_lanes = visited.shape[0]
+    per = a1 - a0
+    keep = np.float32(1.0 - rho)
+    tmin = np.float32(tau_min)
+    pairs = tau_p.shape[0] * tau_p.shape[1]
+    n_blocks = max(n_col, n_lanes)
+    by_colony = n_col >= n_lanes
+    w = np.empty(8)
+    opt = np.empty(8, dtype=np.int64)
+    val = np.empty(8)
+    acc = np.empty(TILE * TILE)
+    for i in range(seeds.shape[0]):
+        it = it0 + i
+        p = i * PHASES
+        # the walks of ants a0 .. a1 - 1 of every colony
+        j, k = _next_claim(claims[p], lane, 0, n_lanes, items[p])
+        while j >= 0:
+            c = j // per
+            a = a0 + j % per
+            _walk_ant(c, a, graph, team, steer, pheromone, seeds[i], visited[lane],
+                      it * n_col * n_ant + c * n_ant + a + 1, walks, w, opt, val)
+            _done_add(done, p * CLAIM_STRIDE)
+            j, k = _next_claim(claims[p], lane, k, n_lanes, items[p])
+        _finished(done, p, items)
+        # each colony's candidates, dead ants and convergence; its deposits and update
+        p += 1
+        j, k = _next_claim(claims[p], lane, 0, n_lanes, items[p])
+        while j >= 0:
+            _keep_one(j, paths, lens, costs, cand_paths, cand_lens, cand_costs, a0, a1)
+            for a in range(a0, a1):
+                if not costs[j, a] < np.inf:
+                    dead[j] += 1
+            convergence[it, j] = cand_costs[j, 0]
+            if update:
+                _amounts_of(j, costs, cand_costs, q, rule, amounts)
+                if by_colony:
+                    _update_colony(j, tau_e, tau_p, paths, lens, amounts, cand_paths,
+                                   cand_lens, nx, keep, tau_min, tau_max, clamp, flat)
+                else:
+                    _write_colony(j, tau_e, tau_p, flat, nx)  # the runs split tiles
+            _done_add(done, p * CLAIM_STRIDE)
+            j, k = _next_claim(claims[p], lane, k, n_lanes, items[p])
+        _finished(done, p, items)
+        if not update:
+            continue
+        # fewer colonies than lanes: the update in runs of (colony, node) pairs
+        p += 1
+        j, k = _next_claim(claims[p], lane, 0, n_lanes, items[p])
+        while j >= 0:
+            _update_run(j * pairs // n_blocks, (j + 1) * pairs // n_blocks, tau_e, tau_p,
+                        paths, lens, amounts, cand_paths, cand_lens, nx, keep, tau_min,
+                        tau_max, clamp)
+            _done_add(done, p * CLAIM_STRIDE)
+            j, k = _next_claim(claims[p], lane, k, n_lanes, items[p])
+        _finished(done, p, items)
+        # the point pheromone summed over colonies again, tile by tile
+        p += 1
+        j, k = _next_claim(claims[p], lane, 0, n_lanes, items[p])
+        while j >= 0:
+            _sum_tiles(j, j + 1, tau_p, flat, point_total, summed, nx, tmin, acc)
+            _done_add(done, p * CLAIM_STRIDE)
+            j, k = _next_claim(claims[p], lane, k, n_lanes, items[p])
+        _finished(done, p, items)
+
+
 @njit(cache=True, parallel=True)
 def colony_iterations(graph, team, steer, pheromone, rules, walks, found, batch):
     """Iterations ``it0 .. it0 + len(seeds) - 1`` of the colonies, iteration ``it0 + i``
@@ -600,43 +760,27 @@ def colony_iterations(graph, team, steer, pheromone, rules, walks, found, batch)
 
     For ants ``a0 .. a1 - 1`` of every colony: the walks (:func:`_walk_ant`), then each
     colony's candidates merged (:func:`_keep_one`), its dead ants added to ``dead`` and its
-    cheapest candidate cost written to ``convergence[it0 + i]``; and, with ``update``,
-    :func:`update_pheromone` over all ants, with ``point_total`` summed again for the next
-    iteration. Iteration ``it`` stamps its visits from ``it * n_colonies * n_ants``.
+    cheapest candidate cost written to ``convergence[it0 + i]``; and, with ``update``, the
+    pheromone update over all ants (:func:`update_pheromone`'s), with ``point_total``
+    summed again for the next iteration (:func:`_sum_tiles`). Iteration ``it`` stamps its
+    visits from ``it * n_colonies * n_ants``.
 
-    Three parallel sections per iteration, each over the lanes (``visited.shape[0]``):
-    the walks, the update and the sum (tile by tile, :func:`_sum_tiles`); the candidates
-    are kept between the first two, serially. The walks read the pheromone of the previous
-    iteration only, so the ants run independently. Walking an iteration's ants in several
-    calls (``update`` on the last) gives the same result as one call, and so does running
-    the iterations one call at a time; the caller may stop between calls.
+    One parallel section for the whole call: each lane (``visited.shape[0]``) goes through
+    the phases of every iteration (:func:`_lane`), sharing each phase's items with the
+    others; a phase starts when the one before is finished. So the threads are woken once
+    a call, not at every phase (a crowded solve had about 60 parallel sections of 0.2 ms:
+    a sleeping thread's wake-up took a good part of each). The walks read the pheromone
+    of the previous iteration only, so the ants run independently. Walking an iteration's
+    ants in several calls (``update`` on the last) gives the same result as one call, and
+    so does running the iterations one call at a time; the caller may stop between calls.
     """
-    tau_p, point_total, flat, summed = pheromone[1], pheromone[2], pheromone[3], pheromone[4]
-    visited, paths, lens, costs = walks
-    cand_paths, cand_lens, cand_costs, dead, convergence = found
-    seeds, it0, a0, a1, update = batch
-    nx = graph[2]
+    visited, costs, flat = walks[0], walks[3], pheromone[3]
+    seeds, a0, a1, update = batch[0], batch[2], batch[3], batch[4]
     n_col, n_ant = costs.shape
     n_lanes = visited.shape[0]
-    tmin = np.float32(rules[2])
-    claims = _new_claims(n_lanes)
-    for i in range(seeds.shape[0]):
-        it = it0 + i
-        _reset_claims(claims, n_lanes, n_col * (a1 - a0))
-        for lane in prange(n_lanes):
-            # one lane type (prange's own may differ): one compiled _walk_lane
-            _walk_lane(np.int64(lane), graph, team, steer, pheromone, seeds[i], walks,
-                       it * n_col * n_ant, a0, a1, claims)
-        for c in range(n_col):
-            _keep_one(c, paths, lens, costs, cand_paths, cand_lens, cand_costs, a0, a1)
-            for a in range(a0, a1):
-                if not costs[c, a] < np.inf:
-                    dead[c] += 1
-            convergence[it, c] = cand_costs[c, 0]
-        if update:
-            update_pheromone(pheromone, rules, walks, found, nx)
-            # the sum again, tile by tile
-            n_tiles = flat.shape[1]
-            for lane in prange(n_lanes):
-                _sum_tiles(lane * n_tiles // n_lanes, (lane + 1) * n_tiles // n_lanes, tau_p,
-                           flat, point_total, summed, nx, tmin, np.empty(TILE * TILE))
+    sync = _phases(seeds.shape[0], n_col, a1 - a0, flat.shape[1], n_lanes, update)
+    amounts = _new_amounts(n_col, n_ant)
+    for lane in prange(n_lanes):
+        # one lane type (prange's own may differ): one compiled _lane
+        _lane(np.int64(lane), graph, team, steer, pheromone, rules, walks, found, batch,
+              amounts, sync)
