@@ -42,13 +42,13 @@ def test_stop_conditions_compose():
 
 
 def test_colonies_ask_the_stop_condition_between_kernel_calls(paper, paper_mesh):
-    colonies = AntColonies(ants=4, iterations=500)  # many small calls
+    colonies = AntColonies(ants=4, iterations=3000)  # many small calls
     q = _query(paper, paper_mesh)
     stop = Count(3)
     results, timed_out = colonies.solve(q.mesh, q.starts, q.headings, q.targets, q.turn,
                                         np.random.default_rng(0), stop=stop)
     assert timed_out and stop.asked == 3
-    assert 0 < results[0].iterations < 500
+    assert 0 < results[0].iterations < 3000
     full, timed_out = AntColonies(ants=4, iterations=5).solve(
         q.mesh, q.starts, q.headings, q.targets, q.turn, np.random.default_rng(0))
     assert not timed_out and full[0].iterations == 5

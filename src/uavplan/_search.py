@@ -30,20 +30,39 @@ __all__ = ["cost_to_go", "node_cost_to_go", "can_reach", "astar_path", "simple_b
 _POOLS: dict[tuple[int, int], ThreadPoolExecutor] = {}
 
 
-def on_threads(search: Callable, jobs: Sequence) -> list:
-    """``[search(job) for job in jobs]``, on as many threads as numba uses (the searches'
-    kernels release the GIL); the results do not depend on the thread count.
-
-    The threads are kept for the next call (starting them cost a replan about 1.5 ms),
-    one pool per thread count and process (a forked child starts its own)."""
-    n = min(len(jobs), numba.get_num_threads())
-    if n <= 1:
-        return [search(job) for job in jobs]
+def _pool(n: int) -> ThreadPoolExecutor:
+    """The process's pool of ``n`` threads, kept for the next call (starting them cost a
+    replan about 1.5 ms); a forked child starts its own."""
     key = (os.getpid(), n)
     pool = _POOLS.get(key)
     if pool is None:
         pool = _POOLS.setdefault(key, ThreadPoolExecutor(n, thread_name_prefix="uavplan"))
-    return list(pool.map(search, jobs))
+    return pool
+
+
+def on_threads(search: Callable, jobs: Sequence) -> list:
+    """``[search(job) for job in jobs]``, on as many threads as numba uses (the searches'
+    kernels release the GIL); the results do not depend on the thread count."""
+    n = min(len(jobs), numba.get_num_threads())
+    if n <= 1:
+        return [search(job) for job in jobs]
+    return list(_pool(n).map(search, jobs))
+
+
+def on_lanes(lane: Callable[[int], None], n_lanes: int) -> None:
+    """``lane(0)``, ..., ``lane(n_lanes - 1)`` at once: lane 0 on the calling thread, the
+    others on a pool's threads. The lanes share their work (their kernels release the
+    GIL), so once lane 0 is done a lane that has not started yet is not waited for."""
+    if n_lanes <= 1:
+        lane(0)
+        return
+    others = [_pool(n_lanes - 1).submit(lane, k) for k in range(1, n_lanes)]
+    try:
+        lane(0)
+    finally:
+        for f in others:
+            if not f.cancel():
+                f.result()
 
 
 @njit(cache=True)

@@ -1,14 +1,14 @@
 """Compile (or load from numba's cache) the kernels a mission needs, before its clock starts.
 
-The kernels fall into two groups of about equal compile time (about 16 s each on an
+The kernels fall into two groups of about equal compile time (about 18 s each on an
 empty cache, ``benchmarks/bench_coldstart.py``):
 
 - **searches**: the space-time repair's timing and timed search
-  (:func:`uavplan.repair.warm_up`) and the colonies (a small query with the scenario's
-  own planner settings);
+  (:func:`uavplan.repair.warm_up`), the exact searches (:func:`uavplan.exact.warm_up`)
+  and the colonies (a small query with the scenario's own planner settings);
 - **team**: the candidates (shortcuts, smoother, turn check), the decider and the
   separation check, by planning two of the scenario's UAVs that cross at the same
-  instant on straight paths, and the exact searches (:func:`uavplan.exact.warm_up`).
+  instant on straight paths.
 
 numba compiles one kernel at a time in a process. On a first run (numba's cache lacks the
 searches' main kernels) with at least two usable CPUs, ``warm_up(scenario, helper=True)``
@@ -56,18 +56,19 @@ def first_run(settings: PlannerSettings) -> bool:
 
     kernels = [_spacetime.timed_astar, _spacetime.schedule]
     if settings.algorithm in COLONY_PLANNERS:
-        kernels.append(_kernels.colony_iterations)
+        kernels.append(_kernels._lane)
     return not all(_cached(k) for k in kernels)
 
 
 def searches(p: PlannerSettings) -> None:
-    """The timing's and the timed search's kernels, and the colonies' (if the planner
-    settings ``p`` name a colony planner)."""
-    from . import repair
+    """The timing's, the timed search's and the exact searches' kernels, and the colonies'
+    (if the planner settings ``p`` name a colony planner)."""
+    from . import exact, repair
     from .mesh import Mesh, turn_steps
     from .planners import Query, make_planner
 
     repair.warm_up()  # the timing's kernels first: the team's group needs them soonest
+    exact.warm_up()
     if p.algorithm in COLONY_PLANNERS:
         mesh = Mesh(4.0, 4.0, 1.0)
         query = Query(mesh=mesh, ids=("a", "b"), starts=np.array([0, 4], dtype=np.int64),
@@ -104,8 +105,8 @@ class _Straight:
 
 def team(scenario: Scenario) -> None:
     """The candidates', decider's and separation check's kernels (two of the scenario's
-    UAVs cross the middle of its region at the same instant), and the exact searches'."""
-    from . import exact, separation, smoothing
+    UAVs cross the middle of its region at the same instant)."""
+    from . import separation, smoothing
     from .planning import plan_team
 
     r = scenario.region
@@ -122,7 +123,6 @@ def team(scenario: Scenario) -> None:
     smoothing._point_segment_km(*(0.5,) * 6)
     smoothing._arc_gap_km(*(0.5,) * 8)
     smoothing._cuts_threat(*(0.5,) * 13)
-    exact.warm_up()
 
 
 def warm_up(scenario: Scenario, algorithm: str | None = None, helper: bool = False) -> None:

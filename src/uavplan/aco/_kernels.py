@@ -15,6 +15,7 @@ from numba import njit, prange, types
 from numba.core import cgutils
 from numba.extending import intrinsic
 
+from .. import _search as S
 from ..mesh import DIRS, allowed_turn, step_dir
 
 HEUR_PAPER = 0
@@ -247,11 +248,13 @@ def _sum_tiles(t0, t1, tau_p, flat, point_total, summed, nx, tau_min, acc):
         x0, y0 = (t % tiles_x) * TILE, (t // tiles_x) * TILE
         w = min(x0 + TILE, nx) - x0
         h = min(y0 + TILE, ny) - y0
-        acc[: w * h] = 0.0
+        for j in range(w * h):  # loops, not slices: slices compile numba's array code
+            acc[j] = 0.0
         for c in range(n_col):
             f = flat[c, t]
             if f >= 0:
-                acc[: w * h] += np.float64(f)
+                for j in range(w * h):
+                    acc[j] += np.float64(f)
                 continue
             for j in range(h):
                 u = (y0 + j) * nx + x0
@@ -267,8 +270,8 @@ def _sum_tiles(t0, t1, tau_p, flat, point_total, summed, nx, tau_min, acc):
 def _sum_all(tau_p, flat, nx):
     summed = np.zeros(flat.shape[1], dtype=np.bool_)
     point_total = np.empty(tau_p.shape[1])
-    _sum_tiles(0, flat.shape[1], tau_p, flat, point_total, summed, nx, np.float32(np.nan),
-               np.empty(TILE * TILE))
+    _sum_tiles(np.int64(0), flat.shape[1], tau_p, flat, point_total, summed, nx,
+               np.float32(np.nan), np.empty(TILE * TILE))
     return point_total, summed
 
 
@@ -400,7 +403,8 @@ def _walk_ant(c, a, graph, team, steer, pheromone, seed, seen, stamp, walks, w, 
 def _amounts_of(c, costs, cand_costs, q, rule, out):
     """Row ``c`` of :func:`_deposit_amounts` into ``out``."""
     n_ant = costs.shape[1]
-    out[c, :] = 0.0
+    for a in range(n_ant + 1):
+        out[c, a] = 0.0
     if rule == RULE_GLOBAL_BEST:
         if cand_costs[c, 0] < np.inf:
             out[c, n_ant] = q / max(cand_costs[c, 0], 1e-12)
@@ -524,7 +528,7 @@ def _update_colony(c, tau_e, tau_p, paths, lens, amounts, cand_paths, cand_lens,
                 for d in range(8):
                     te[8 * u + d] *= keep
                 tp[u] *= keep
-    _deposit(c, 0, n_nodes, te, tp, paths, lens, amounts, cand_paths, cand_lens, nx)
+    _deposit(c, np.int64(0), n_nodes, te, tp, paths, lens, amounts, cand_paths, cand_lens, nx)
     if not clamp:
         return
     for t in range(n_tiles):
@@ -659,11 +663,6 @@ def _phases(n_it, n_col, per, n_tiles, n_lanes, update):
 
 
 @njit(cache=True)
-def _new_amounts(n_col, n_ant):
-    return np.zeros((n_col, n_ant + 1))
-
-
-@njit(cache=True)
 def _finished(done, p, items):
     """Wait until every item of phase ``p`` is finished (whoever claimed it): a lane never
     waits for another lane to arrive, only for the items claimed to be done, so a lane
@@ -675,7 +674,7 @@ def _finished(done, p, items):
             _sched_yield()
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _lane(lane, graph, team, steer, pheromone, rules, walks, found, batch, amounts, sync):
     """Lane ``lane``'s share of :func:`colony_iterations`: phase after phase, it claims
     items (its own run first, then the others', :func:`_next_claim`), does them, counts
@@ -753,8 +752,7 @@ def _lane(lane, graph, team, steer, pheromone, rules, walks, found, batch, amoun
         _finished(done, p, items)
 
 
-@njit(cache=True, parallel=True)
-def colony_iterations(graph, team, steer, pheromone, rules, walks, found, batch):
+def colony_iterations(graph, team, steer, pheromone, rules, walks, found, batch) -> None:
     """Iterations ``it0 .. it0 + len(seeds) - 1`` of the colonies, iteration ``it0 + i``
     drawing from ``seeds[i]`` (the tuples are described at the top of this section).
 
@@ -765,22 +763,22 @@ def colony_iterations(graph, team, steer, pheromone, rules, walks, found, batch)
     summed again for the next iteration (:func:`_sum_tiles`). Iteration ``it`` stamps its
     visits from ``it * n_colonies * n_ants``.
 
-    One parallel section for the whole call: each lane (``visited.shape[0]``) goes through
-    the phases of every iteration (:func:`_lane`), sharing each phase's items with the
-    others; a phase starts when the one before is finished. So the threads are woken once
-    a call, not at every phase (a crowded solve had about 60 parallel sections of 0.2 ms:
-    a sleeping thread's wake-up took a good part of each). The walks read the pheromone
-    of the previous iteration only, so the ants run independently. Walking an iteration's
-    ants in several calls (``update`` on the last) gives the same result as one call, and
-    so does running the iterations one call at a time; the caller may stop between calls.
+    The lanes (``visited.shape[0]``) run at once, on threads
+    (:func:`uavplan._search.on_lanes`), each going through the phases of every iteration
+    (:func:`_lane`) and sharing each phase's items with the others; a phase starts when
+    the one before is finished. So the threads are woken once a call, not at every phase
+    (a crowded solve had about 60 numba parallel sections of 0.2 ms: a sleeping thread's
+    wake-up took a good part of each), and no thread spins while it waits for work. The
+    walks read the pheromone of the previous iteration only, so the ants run
+    independently. Walking an iteration's ants in several calls (``update`` on the last)
+    gives the same result as one call, and so does running the iterations one call at a
+    time; the caller may stop between calls.
     """
     visited, costs, flat = walks[0], walks[3], pheromone[3]
     seeds, a0, a1, update = batch[0], batch[2], batch[3], batch[4]
     n_col, n_ant = costs.shape
     n_lanes = visited.shape[0]
     sync = _phases(seeds.shape[0], n_col, a1 - a0, flat.shape[1], n_lanes, update)
-    amounts = _new_amounts(n_col, n_ant)
-    for lane in prange(n_lanes):
-        # one lane type (prange's own may differ): one compiled _lane
-        _lane(np.int64(lane), graph, team, steer, pheromone, rules, walks, found, batch,
-              amounts, sync)
+    amounts = np.zeros((n_col, n_ant + 1))
+    S.on_lanes(lambda lane: _lane(lane, graph, team, steer, pheromone, rules, walks, found,
+                                  batch, amounts, sync), n_lanes)

@@ -15,8 +15,10 @@ from . import _kernels as K
 
 __all__ = ["ColonyResult", "AntColonies", "step_cap", "cost_to_go_tables"]
 
-#: Ant-steps (counted at the step cap) one kernel call may walk at most.
-STEP_BUDGET = 200_000
+#: Ant-steps (counted at the step cap) one kernel call may walk at most: a few ms of work
+#: (the ants walk far fewer steps than the cap), so that a deadline is kept and the lanes'
+#: threads, woken at every call, are not woken too often (a crowded solve: 4 calls).
+STEP_BUDGET = 1_000_000
 
 _RULES = {
     "below-mean": K.RULE_BELOW_MEAN,
