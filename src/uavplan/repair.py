@@ -503,7 +503,12 @@ def separate_in_space_time(query: Query, cands: CandidateSets, decide: SpaceTime
         first: list[int] = []  # the UAVs a reroute pass could not place: timed first next
         slack: set[int] = set()  # the UAVs that fly their loops faster (if they hold)
         decision = earliest if later is None else decide(later)
-        for reroute in (False, *(True,) * REROUTE_PASSES):
+        passes = (False, *(True,) * REROUTE_PASSES)
+        if not any(decision.hold):
+            # with no UAV holding, the first reroute pass would time the UAVs before the
+            # first one timing alone cannot place just as timing alone did
+            passes = passes[1:]
+        for reroute in passes:
             # each pass keeps the reroutes of the passes before
             if slack:
                 decision = _hold_slack(decision, fly(decision), sorted(slack))
