@@ -179,7 +179,7 @@ def test_update_matches_twin(mesh, rule, clamp, heuristic, lanes):
 def _claim_counts(n_lanes, n_items):
     """How often each item is claimed, and by which lane first, when ``n_lanes`` lanes
     share ``n_items`` as the walks and the update do."""
-    claims = K._new_claims(n_lanes)
+    claims = np.empty(n_lanes * K.CLAIM_STRIDE, dtype=np.int64)
     K._reset_claims(claims, n_lanes, n_items)
     count = np.zeros(n_items, dtype=np.int64)
     owner = np.full(n_items, -1, dtype=np.int64)
@@ -202,7 +202,7 @@ def test_claims_hand_out_every_item_once(n_lanes, n_items):
 def test_claims_go_to_the_run_owner_first():
     """One lane at a time: each lane finds its own run whole, none is left to help with."""
     n_lanes, n_items = 3, 10
-    claims = K._new_claims(n_lanes)
+    claims = np.empty(n_lanes * K.CLAIM_STRIDE, dtype=np.int64)
     K._reset_claims(claims, n_lanes, n_items)
     got = []
     for lane in range(n_lanes):

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 from llvmlite import ir
-from numba import njit, prange, types
+from numba import njit, types
 from numba.core import cgutils
 from numba.extending import intrinsic
 
@@ -106,12 +106,6 @@ def _sched_yield(typingctx):
         return builder.call(fn, [])
 
     return sig, codegen
-
-
-@njit(cache=True)
-def _new_claims(n_lanes):
-    """Claim counters of ``n_lanes`` lanes, one per cache line (see :func:`_claim`)."""
-    return np.empty(n_lanes * CLAIM_STRIDE, dtype=np.int64)
 
 
 @njit(cache=True)
@@ -549,48 +543,39 @@ def _update_colony(c, tau_e, tau_p, paths, lens, amounts, cand_paths, cand_lens,
             flat[c, t] = tmin
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True)
 def update_pheromone(pheromone, rules, walks, found, nx):
     """Evaporate, deposit ``Q / J_k`` on edges and nodes (Eqs. 12-17), clamp (Eq. 18).
 
     ``rule``: below-mean (the paper's rule 1: every living ant whose cost is at most its
     colony's mean), iteration-best, global-best (the colony's best candidate so far) or
     all ants (Ant System). Dead ants never deposit. ``clamp`` applies the Max-Min bounds.
-    The (colony, node) pairs are split into one run per lane (``visited.shape[0]``) updated
-    in parallel, as the walks split the (colony, ant) pairs, so that a lane updates the
-    pheromone it has just read. A run is updated block by block, a block one colony (or,
-    with fewer colonies than lanes, a piece of one: a block that splits a colony goes
-    through its deposits again), and a lane done with its run takes the blocks left in the
-    others'. The result depends neither on the lanes nor on which lane updates a block.
-    With at least as many colonies as lanes a block is a colony, updated by tiles
-    (:func:`_update_colony`); with fewer, every tile is written out first (a block may split
-    one). ``point_total`` is not summed again here (see :func:`colony_iterations`).
+    On one thread, the blocks :func:`colony_iterations`'s lanes (``visited.shape[0]``)
+    share: with at least as many colonies as lanes a block is a colony, updated by tiles
+    (:func:`_update_colony`); with fewer, every tile is written out first and a block is a
+    run of (colony, node) pairs (:func:`_update_run`: a block that splits a colony goes
+    through its deposits again). The result does not depend on the lanes.
+    ``point_total`` is not summed again here (see :func:`_sum_tiles`).
     """
     tau_e, tau_p, flat = pheromone[0], pheromone[1], pheromone[3]
     rho, q, tau_min, tau_max, rule, clamp = rules
     visited, paths, lens, costs = walks
     cand_paths, cand_lens, cand_costs = found[0], found[1], found[2]
     n_lanes = visited.shape[0]
+    n_col = tau_p.shape[0]
     amounts = _deposit_amounts(costs, cand_costs, q, rule)
     keep = np.float32(1.0 - rho)
-    pairs = tau_p.shape[0] * tau_p.shape[1]
-    n_blocks = max(tau_p.shape[0], n_lanes)
-    claims = _new_claims(n_lanes)
-    _reset_claims(claims, n_lanes, n_blocks)
-    by_colony = tau_p.shape[0] >= n_lanes
-    if not by_colony:
-        write_out(tau_e, tau_p, flat, nx)
-    for lane in prange(n_lanes):
-        b, k = _next_claim(claims, lane, 0, n_lanes, n_blocks)
-        while b >= 0:
-            if by_colony:
-                _update_colony(b, tau_e, tau_p, paths, lens, amounts, cand_paths, cand_lens,
-                               nx, keep, tau_min, tau_max, clamp, flat)
-            else:
-                _update_run(b * pairs // n_blocks, (b + 1) * pairs // n_blocks, tau_e, tau_p,
-                            paths, lens, amounts, cand_paths, cand_lens, nx, keep, tau_min,
-                            tau_max, clamp)
-            b, k = _next_claim(claims, lane, k, n_lanes, n_blocks)
+    if n_col >= n_lanes:
+        for c in range(n_col):
+            _update_colony(c, tau_e, tau_p, paths, lens, amounts, cand_paths, cand_lens, nx,
+                           keep, tau_min, tau_max, clamp, flat)
+        return
+    write_out(tau_e, tau_p, flat, nx)
+    pairs = n_col * tau_p.shape[1]
+    n_blocks = max(n_col, n_lanes)
+    for b in range(n_blocks):
+        _update_run(b * pairs // n_blocks, (b + 1) * pairs // n_blocks, tau_e, tau_p, paths,
+                    lens, amounts, cand_paths, cand_lens, nx, keep, tau_min, tau_max, clamp)
 
 
 @njit(cache=True)
