@@ -13,7 +13,10 @@ Two settings, each made only where the user's environment does not make it alrea
   Any of ``OMP_WAIT_POLICY``, ``GOMP_SPINCOUNT`` or ``KMP_BLOCKTIME`` set by the user
   keeps all three as the user has them.
 - **As many threads as CPUs the process may use**: its affinity mask, bounded by a
-  cgroup CPU quota (rounded up), as ``NUMBA_NUM_THREADS`` unless the user set it.
+  cgroup CPU quota (rounded up), as ``NUMBA_NUM_THREADS`` unless the user set it. It is
+  also the size of uavplan's own thread pool (:func:`uavplan._search.on_threads`), on
+  which the colonies and their searches run: uavplan's own kernels use no numba
+  parallel section, so the wait settings serve numba code of the user's in the process.
 
 The settings go into ``os.environ``, where the runtimes read them (and numba again at
 every compilation), so child processes inherit them; :data:`MARK` lists the ones uavplan
