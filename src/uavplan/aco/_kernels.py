@@ -46,53 +46,54 @@ def _pow(x, a):
 CLAIM_STRIDE = 16
 
 
+def _is_counter(counter) -> bool:
+    return isinstance(counter, types.Array) and counter.dtype == types.int64
+
+
+def _cell(context, builder, signature, args):
+    """The address of ``counter[index]``, the intrinsic's first two arguments."""
+    ary_t = signature.args[0]
+    ary = context.make_array(ary_t)(context, builder, args[0])
+    return cgutils.get_item_pointer(context, builder, ary_t, ary, [args[1]])
+
+
 @intrinsic
 def _fetch_add(typingctx, counter, index, value):
     """``counter[index] += value`` as one atomic step (int64 array); returns the old value."""
-    if not (isinstance(counter, types.Array) and counter.dtype == types.int64):
+    if not _is_counter(counter):
         return None
-    sig = types.int64(counter, types.intp, types.int64)
 
     def codegen(context, builder, signature, args):
-        ary_t = signature.args[0]
-        ary = context.make_array(ary_t)(context, builder, args[0])
-        ptr = cgutils.get_item_pointer(context, builder, ary_t, ary, [args[1]])
-        return builder.atomic_rmw("add", ptr, args[2], "monotonic")
+        return builder.atomic_rmw("add", _cell(context, builder, signature, args), args[2],
+                                  "monotonic")
 
-    return sig, codegen
+    return types.int64(counter, types.intp, types.int64), codegen
 
 
 @intrinsic
 def _done_add(typingctx, counter, index):
     """``counter[index] += 1`` as one atomic step that publishes the lane's writes before it
     (acquire-release: the lane that sees the count also sees them)."""
-    if not (isinstance(counter, types.Array) and counter.dtype == types.int64):
+    if not _is_counter(counter):
         return None
-    sig = types.int64(counter, types.intp)
 
     def codegen(context, builder, signature, args):
-        ary_t = signature.args[0]
-        ary = context.make_array(ary_t)(context, builder, args[0])
-        ptr = cgutils.get_item_pointer(context, builder, ary_t, ary, [args[1]])
-        return builder.atomic_rmw("add", ptr, ir.Constant(ir.IntType(64), 1), "acq_rel")
+        return builder.atomic_rmw("add", _cell(context, builder, signature, args),
+                                  ir.Constant(ir.IntType(64), 1), "acq_rel")
 
-    return sig, codegen
+    return types.int64(counter, types.intp), codegen
 
 
 @intrinsic
 def _load_acquire(typingctx, counter, index):
     """``counter[index]`` read atomically, seeing the writes published before it."""
-    if not (isinstance(counter, types.Array) and counter.dtype == types.int64):
+    if not _is_counter(counter):
         return None
-    sig = types.int64(counter, types.intp)
 
     def codegen(context, builder, signature, args):
-        ary_t = signature.args[0]
-        ary = context.make_array(ary_t)(context, builder, args[0])
-        ptr = cgutils.get_item_pointer(context, builder, ary_t, ary, [args[1]])
-        return builder.load_atomic(ptr, "acquire", 8)
+        return builder.load_atomic(_cell(context, builder, signature, args), "acquire", 8)
 
-    return sig, codegen
+    return types.int64(counter, types.intp), codegen
 
 
 @intrinsic
