@@ -396,7 +396,9 @@ def _walk_ant(c, a, graph, team, steer, pheromone, seed, seen, stamp, walks, w, 
 
 @njit(cache=True)
 def _amounts_of(c, costs, cand_costs, q, rule, out):
-    """Row ``c`` of :func:`_deposit_amounts` into ``out``."""
+    """``Q / J_k`` of every ant of colony ``c`` that deposits this iteration, 0 for one that
+    does not: ``out[c, a]`` for ant ``a``, ``out[c, n_ants]`` for the colony's best
+    candidate (the global-best rule). See :func:`update_pheromone`."""
     n_ant = costs.shape[1]
     for a in range(n_ant + 1):
         out[c, a] = 0.0
@@ -430,20 +432,8 @@ def _amounts_of(c, costs, cand_costs, q, rule, out):
 
 
 @njit(cache=True)
-def _deposit_amounts(costs, cand_costs, q, rule):
-    """``Q / J_k`` of every ant that deposits this iteration, 0 for one that does not:
-    ``out[c, a]`` for ant ``a`` of colony ``c``, ``out[c, n_ants]`` for the colony's best
-    candidate (the global-best rule). See :func:`update_pheromone`."""
-    n_col, n_ant = costs.shape
-    out = np.empty((n_col, n_ant + 1))
-    for c in range(n_col):
-        _amounts_of(c, costs, cand_costs, q, rule, out)
-    return out
-
-
-@njit(cache=True)
 def _deposit(c, lo, hi, te, tp, paths, lens, amounts, cand_paths, cand_lens, nx):
-    """Colony ``c``'s deposits (the ``amounts`` of :func:`_deposit_amounts`: each ant's,
+    """Colony ``c``'s deposits (the ``amounts`` of :func:`_amounts_of`: each ant's,
     then its best candidate's) on its nodes ``lo .. hi - 1``, whose pheromone ``tp`` and
     edge pheromone ``te`` (8 per node) start at node ``lo``."""
     n_ant = paths.shape[1]
@@ -466,7 +456,7 @@ def _update_run(s, e, tau_e, tau_p, paths, lens, amounts, cand_paths, cand_lens,
                 tau_min, tau_max, clamp):
     """The pheromone update of (colony, node) pairs ``s .. e - 1``, colony by colony
     (pair ``c * n_nodes + u``): evaporate, deposit the ``amounts`` of
-    :func:`_deposit_amounts`, clamp. Each value gets the same operations in the same order
+    :func:`_amounts_of`, clamp. Each value gets the same operations in the same order
     as when a whole colony is updated at once."""
     n_nodes = tau_p.shape[1]
     tmin = np.float32(tau_min)
@@ -545,38 +535,57 @@ def _update_colony(c, tau_e, tau_p, paths, lens, amounts, cand_paths, cand_lens,
 
 
 @njit(cache=True)
+def _colony_update(c, pheromone, rules, walks, found, amounts, nx):
+    """Colony ``c``'s deposit amounts (:func:`_amounts_of`, into ``amounts``) and, with at
+    least as many colonies as lanes (``walks[0].shape[0]``), its update by tiles
+    (:func:`_update_colony`); with fewer, its tiles written out for the run-wise update
+    (:func:`_run_update`: a run may split a tile)."""
+    tau_e, tau_p, flat = pheromone[0], pheromone[1], pheromone[3]
+    rho, q, tau_min, tau_max, rule, clamp = rules
+    paths, lens, costs = walks[1], walks[2], walks[3]
+    cand_paths, cand_lens, cand_costs = found[0], found[1], found[2]
+    _amounts_of(c, costs, cand_costs, q, rule, amounts)
+    if tau_p.shape[0] >= walks[0].shape[0]:
+        _update_colony(c, tau_e, tau_p, paths, lens, amounts, cand_paths, cand_lens, nx,
+                       np.float32(1.0 - rho), tau_min, tau_max, clamp, flat)
+    else:
+        _write_colony(c, tau_e, tau_p, flat, nx)
+
+
+@njit(cache=True)
+def _run_update(b, pheromone, rules, walks, found, amounts, nx):
+    """Block ``b`` of the run-wise update, for fewer colonies than lanes: the (colony,
+    node) pairs in ``max(colonies, lanes)`` runs (:func:`_update_run`)."""
+    tau_e, tau_p = pheromone[0], pheromone[1]
+    rho, tau_min, tau_max, clamp = rules[0], rules[2], rules[3], rules[5]
+    n_blocks = max(tau_p.shape[0], walks[0].shape[0])
+    pairs = tau_p.shape[0] * tau_p.shape[1]
+    _update_run(b * pairs // n_blocks, (b + 1) * pairs // n_blocks, tau_e, tau_p, walks[1],
+                walks[2], amounts, found[0], found[1], nx, np.float32(1.0 - rho), tau_min,
+                tau_max, clamp)
+
+
+@njit(cache=True)
 def update_pheromone(pheromone, rules, walks, found, nx):
     """Evaporate, deposit ``Q / J_k`` on edges and nodes (Eqs. 12-17), clamp (Eq. 18).
 
     ``rule``: below-mean (the paper's rule 1: every living ant whose cost is at most its
     colony's mean), iteration-best, global-best (the colony's best candidate so far) or
     all ants (Ant System). Dead ants never deposit. ``clamp`` applies the Max-Min bounds.
-    On one thread, the blocks :func:`colony_iterations`'s lanes (``visited.shape[0]``)
-    share: with at least as many colonies as lanes a block is a colony, updated by tiles
-    (:func:`_update_colony`); with fewer, every tile is written out first and a block is a
-    run of (colony, node) pairs (:func:`_update_run`: a block that splits a colony goes
-    through its deposits again). The result does not depend on the lanes.
-    ``point_total`` is not summed again here (see :func:`_sum_tiles`).
+    On one thread, the pieces :func:`colony_iterations`'s lanes (``visited.shape[0]``)
+    share: each colony's :func:`_colony_update`, then, with fewer colonies than lanes, the
+    blocks of :func:`_run_update` (a block that splits a colony goes through its deposits
+    again). The result does not depend on the lanes. ``point_total`` is not summed again
+    here (see :func:`_sum_tiles`).
     """
-    tau_e, tau_p, flat = pheromone[0], pheromone[1], pheromone[3]
-    rho, q, tau_min, tau_max, rule, clamp = rules
-    visited, paths, lens, costs = walks
-    cand_paths, cand_lens, cand_costs = found[0], found[1], found[2]
-    n_lanes = visited.shape[0]
-    n_col = tau_p.shape[0]
-    amounts = _deposit_amounts(costs, cand_costs, q, rule)
-    keep = np.float32(1.0 - rho)
-    if n_col >= n_lanes:
-        for c in range(n_col):
-            _update_colony(c, tau_e, tau_p, paths, lens, amounts, cand_paths, cand_lens, nx,
-                           keep, tau_min, tau_max, clamp, flat)
-        return
-    write_out(tau_e, tau_p, flat, nx)
-    pairs = n_col * tau_p.shape[1]
-    n_blocks = max(n_col, n_lanes)
-    for b in range(n_blocks):
-        _update_run(b * pairs // n_blocks, (b + 1) * pairs // n_blocks, tau_e, tau_p, paths,
-                    lens, amounts, cand_paths, cand_lens, nx, keep, tau_min, tau_max, clamp)
+    tau_p = pheromone[1]
+    n_col, n_lanes = tau_p.shape[0], walks[0].shape[0]
+    amounts = np.zeros((n_col, walks[3].shape[1] + 1))
+    for c in range(n_col):
+        _colony_update(c, pheromone, rules, walks, found, amounts, nx)
+    if n_col < n_lanes:
+        for b in range(max(n_col, n_lanes)):
+            _run_update(b, pheromone, rules, walks, found, amounts, nx)
 
 
 @njit(cache=True)
@@ -666,8 +675,7 @@ def _lane(lane, graph, team, steer, pheromone, rules, walks, found, batch, amoun
     items (its own run first, then the others', :func:`_next_claim`), does them, counts
     each done, and waits for the phase to be finished before the next."""
     items, claims, done = sync
-    tau_e, tau_p, point_total, flat, summed = pheromone
-    rho, q, tau_min, tau_max, rule, clamp = rules
+    tau_p, point_total, flat, summed = pheromone[1], pheromone[2], pheromone[3], pheromone[4]
     visited, paths, lens, costs = walks
     cand_paths, cand_lens, cand_costs, dead, convergence = found
     seeds, it0, a0, a1, update = batch
@@ -675,11 +683,7 @@ def _lane(lane, graph, team, steer, pheromone, rules, walks, found, batch, amoun
     n_col, n_ant = costs.shape
     n_lanes = visited.shape[0]
     per = a1 - a0
-    keep = np.float32(1.0 - rho)
-    tmin = np.float32(tau_min)
-    pairs = tau_p.shape[0] * tau_p.shape[1]
-    n_blocks = max(n_col, n_lanes)
-    by_colony = n_col >= n_lanes
+    tmin = np.float32(rules[2])
     w = np.empty(8)
     opt = np.empty(8, dtype=np.int64)
     val = np.empty(8)
@@ -707,12 +711,7 @@ def _lane(lane, graph, team, steer, pheromone, rules, walks, found, batch, amoun
                     dead[j] += 1
             convergence[it, j] = cand_costs[j, 0]
             if update:
-                _amounts_of(j, costs, cand_costs, q, rule, amounts)
-                if by_colony:
-                    _update_colony(j, tau_e, tau_p, paths, lens, amounts, cand_paths,
-                                   cand_lens, nx, keep, tau_min, tau_max, clamp, flat)
-                else:
-                    _write_colony(j, tau_e, tau_p, flat, nx)  # the runs split tiles
+                _colony_update(j, pheromone, rules, walks, found, amounts, nx)
             _done_add(done, p * CLAIM_STRIDE)
             j, k = _next_claim(claims[p], lane, k, n_lanes, items[p])
         _finished(done, p, items)
@@ -722,9 +721,7 @@ def _lane(lane, graph, team, steer, pheromone, rules, walks, found, batch, amoun
         p += 1
         j, k = _next_claim(claims[p], lane, 0, n_lanes, items[p])
         while j >= 0:
-            _update_run(j * pairs // n_blocks, (j + 1) * pairs // n_blocks, tau_e, tau_p,
-                        paths, lens, amounts, cand_paths, cand_lens, nx, keep, tau_min,
-                        tau_max, clamp)
+            _run_update(j, pheromone, rules, walks, found, amounts, nx)
             _done_add(done, p * CLAIM_STRIDE)
             j, k = _next_claim(claims[p], lane, k, n_lanes, items[p])
         _finished(done, p, items)
