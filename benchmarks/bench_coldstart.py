@@ -13,9 +13,9 @@ take paths the first did not and compile those kernels), then warm. numba's
 kernels it calls inside its own event) give each uavplan kernel's signatures, its own
 compile time (its code and the numba library code compiled for it) and the time with
 the uavplan kernels it calls. These are the demo's own process: on a first run with two
-CPUs a helper process compiles the searches' kernels (colonies, scheduler, timed search)
-into the cache meanwhile (``uavplan._warm``), and its compilations are not in the table.
-Target: cold <= 30 s.
+CPUs a helper process compiles the searches' kernels (colonies, scheduler, timed search,
+exact searches) into the cache meanwhile (``uavplan._warm``), and its compilations are
+not in the table. Target: cold <= 30 s.
 """
 
 from __future__ import annotations

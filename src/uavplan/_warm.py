@@ -49,8 +49,8 @@ def _cached(kernel) -> bool:
 
 
 def first_run(settings: PlannerSettings) -> bool:
-    """Whether the searches' group is still to be compiled (numba's cache holds none of
-    its main kernels: a fresh install, a new cache folder)."""
+    """Whether the searches' group is still to be compiled (numba's cache lacks one of its
+    main kernels: a fresh install, a new cache folder)."""
     from . import _spacetime
     from .aco import _kernels
 
