@@ -15,6 +15,7 @@ import math
 
 import numpy as np
 
+from . import _search as S
 from .coordination import Option
 from .costing import eq3, keep_out_share
 from .flight import FlownPath, TurnLimit
@@ -120,8 +121,11 @@ class CandidateSets:
         self.limits = list(limits)
         self.shortcuts = bool(shortcuts)
         self.headed = list(headed)
-        self.sets: list[list[Candidate]] = [[self._make(i, q) for q in qs]
-                                            for i, qs in enumerate(paths)]
+        jobs = [(i, q) for i, qs in enumerate(paths) for q in qs]
+        made = S.on_threads(lambda job: self._make(*job), jobs)
+        self.sets: list[list[Candidate]] = [[] for _ in paths]
+        for (i, _), c in zip(jobs, made, strict=True):
+            self.sets[i].append(c)
 
     def _make(self, i: int, nodes, shortcuts: bool | None = None) -> Candidate:
         return make_candidate(self.mesh, nodes, self.prefixes[i], self.targets_km[i],

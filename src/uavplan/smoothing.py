@@ -390,7 +390,7 @@ def _segment_cost(x0, y0, x1, y1, threats, step_km, margin_km, keep_out, weight,
     return True, threat, n_inside * sub, n_near * sub
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _polyline_cost(pts, threats, step_km, margin_km, keep_out, weight):
     """``(threat, fuel, inside_km, near_km)`` summed over the segments of ``pts``."""
     may = np.ones(threats.shape[0], dtype=np.bool_)
@@ -512,7 +512,7 @@ def _corner(px, py, vx, vy, bx, by, before_km, radius, threats):
     return True, tangent
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _shortcut(pts, threats, step_km, margin_km, keep_out, weight, radius, first_hop):
     """The vertices :func:`shortcut` keeps (indices into ``pts``, first and last included)."""
     n = pts.shape[0]
