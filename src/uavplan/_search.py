@@ -23,8 +23,8 @@ from numba import njit
 
 from .mesh import allowed_turn
 
-__all__ = ["cost_to_go", "node_cost_to_go", "can_reach", "astar_path", "simple_bnb",
-           "on_threads"]
+__all__ = ["cost_to_go", "node_cost_to_go", "node_cost_to_go_in", "incoming_cost", "can_reach",
+           "astar_path", "simple_bnb", "on_threads"]
 
 
 _POOLS: dict[tuple[int, int], ThreadPoolExecutor] = {}
@@ -186,11 +186,31 @@ def cost_to_go(neighbor, cost, target, turn, blocked):
 
 
 @njit(cache=True, nogil=True)
+def incoming_cost(neighbor, cost):
+    """``cost_in[v, b]``: the cost of the move into ``v`` with heading ``b`` (from its
+    neighbour ``neighbor[v, b + 4]``), ``inf`` where there is none. A reverse search reads
+    it in ``v``'s own row instead of one row per neighbour."""
+    n = neighbor.shape[0]
+    cost_in = np.empty((n, 8))
+    for v in range(n):
+        for b in range(8):
+            u = neighbor[v, (b + 4) % 8]
+            cost_in[v, b] = cost[u, b] if u >= 0 else np.inf
+    return cost_in
+
+
+@njit(cache=True, nogil=True)
 def node_cost_to_go(neighbor, cost, target, blocked):
     """Reverse Dijkstra over nodes alone (no turning rule): a lower bound of :func:`cost_to_go`."""
+    return node_cost_to_go_in(neighbor, incoming_cost(neighbor, cost), target, blocked)
+
+
+@njit(cache=True, nogil=True)
+def node_cost_to_go_in(neighbor, cost_in, target, blocked):
+    """:func:`node_cost_to_go` given :func:`incoming_cost`'s table (made once for many
+    targets)."""
     n = neighbor.shape[0]
     h = np.full(n, np.inf)
-    done = np.zeros(n, dtype=np.bool_)
     cap = 8 * n + 8
     keys = np.empty(cap)
     items = np.empty(cap, dtype=np.int64)
@@ -200,14 +220,13 @@ def node_cost_to_go(neighbor, cost, target, blocked):
         size = _heap_pop(keys, items, size)
         g = keys[size]
         v = items[size]
-        if done[v]:
-            continue
-        done[v] = True
+        if g > h[v]:
+            continue  # settled at a lower cost already (costs are not negative)
         for b in range(8):
             u = neighbor[v, (b + 4) % 8]
-            if u < 0 or done[u] or blocked[u]:
+            if u < 0 or blocked[u]:
                 continue
-            gu = g + cost[u, b]
+            gu = g + cost_in[v, b]
             if gu < h[u]:
                 h[u] = gu
                 size = _heap_push(keys, items, size, gu, np.int64(u))

@@ -52,13 +52,19 @@ def cost_to_go_tables(mesh, targets) -> tuple[np.ndarray, np.ndarray]:
     over nodes (turns ignored)."""
     uniq, slot = np.unique(np.asarray(targets, dtype=np.int64), return_inverse=True)
     blocked = np.zeros(mesh.n_nodes, dtype=np.bool_)
+    cost_in = S.incoming_cost(mesh.neighbor, mesh.cost)
 
-    def search(target):
-        return S.node_cost_to_go(mesh.neighbor, mesh.cost, target, blocked)
+    h = np.empty((len(uniq), mesh.n_nodes), dtype=np.float32)
 
-    rows = (S.on_threads(search, list(uniq)) if len(uniq) * mesh.n_nodes >= PARALLEL_WORK
-            else [search(t) for t in uniq])
-    h = np.stack(rows).astype(np.float32)
+    def search(row: int) -> None:  # each thread writes its own rows
+        h[row] = S.node_cost_to_go_in(mesh.neighbor, cost_in, uniq[row], blocked)
+
+    rows = range(len(uniq))
+    if len(uniq) * mesh.n_nodes >= PARALLEL_WORK:
+        S.on_threads(search, rows)
+    else:
+        for row in rows:
+            search(row)
     return np.broadcast_to(h[:, :, None], (*h.shape, 8)), slot.astype(np.int64)
 
 
