@@ -290,23 +290,37 @@ def schedule(s_km, xy, vmin, vmax, t_dep, t_arr, head, meta, samples, nxt, radiu
 
 
 @njit(cache=True)
-def _is_blocked(head, meta, samples, nxt, px, py, t, radius, half, skip):
-    """Whether a sample of an owner not in ``skip`` lies within ``radius`` of ``(px, py)``
-    and ``half`` of ``t``."""
+def _move_blocked(head, meta, samples, nxt, points, half, skip_start, skip_end, skip_path):
+    """Whether any of a move's ``points`` (rows ``(x, y, t, clearance, exemptions)``) is
+    blocked: a sample lies within the point's clearance of it and ``half`` of its time,
+    and its owner is not exempt there (in ``skip_start``, ``skip_end`` or ``skip_path`` as
+    the last column is 0, 1 or 2). One walk over the cells and buckets the points reach
+    together (they lie within a move of each other), each sample tried against each."""
+    reach = points[:, 3].max()
     nx = int(meta[3])
     cells = nx * int(meta[4])
-    i0, j0 = _cell(meta, px - radius, py - radius)
-    i1, j1 = _cell(meta, px + radius, py + radius)
-    r2 = radius * radius
-    for b in range(_bucket(meta, t - half), _bucket(meta, t + half) + 1):
+    i0, j0 = _cell(meta, points[:, 0].min() - reach, points[:, 1].min() - reach)
+    i1, j1 = _cell(meta, points[:, 0].max() + reach, points[:, 1].max() + reach)
+    m = points.shape[0]
+    for b in range(_bucket(meta, points[:, 2].min() - half),
+                   _bucket(meta, points[:, 2].max() + half) + 1):
         for j in range(j0, j1 + 1):
             for i in range(i0, i1 + 1):
                 k = head[b * cells + j * nx + i]
                 while k >= 0:
-                    if samples[k, 0] - half < t < samples[k, 1] + half:
-                        dx = samples[k, 2] - px
-                        dy = samples[k, 3] - py
-                        if dx * dx + dy * dy < r2 and not skip[int(samples[k, 4])]:
+                    owner = int(samples[k, 4])
+                    for q in range(m):
+                        t = points[q, 2]
+                        if not samples[k, 0] - half < t < samples[k, 1] + half:
+                            continue
+                        dx = samples[k, 2] - points[q, 0]
+                        dy = samples[k, 3] - points[q, 1]
+                        if dx * dx + dy * dy >= points[q, 3] * points[q, 3]:
+                            continue
+                        which = points[q, 4]
+                        skip = skip_start if which == 0.0 else (
+                            skip_end if which == 1.0 else skip_path)
+                        if not skip[owner]:
                             return True
                     k = nxt[k]
     return False
@@ -359,6 +373,7 @@ def timed_astar(neighbor, cost, step_km, nx, spacing, h, start, head, target, tu
     tx, ty = (target % nx) * spacing, (target // nx) * spacing
     e2 = exempt_km * exempt_km
     n2 = near_km * near_km
+    points = np.empty((EDGE_CHECKS, 5))  # a move's checks: x, y, t, clearance, exemptions
     expanded = 0
     while size > 0 and expanded < budget:
         size = _heap_pop(keys, items, size)
@@ -401,23 +416,18 @@ def timed_astar(neighbor, cost, step_km, nx, spacing, h, start, head, target, tu
             # the move checked at its quarter points, the node it ends at the last
             ox, oy = (node % nx) * spacing, (node // nx) * spacing
             ux, uy = (u % nx) * spacing, (u // nx) * spacing
-            hit = False
-            for q in range(1, EDGE_CHECKS + 1):
-                f = q / EDGE_CHECKS
+            for q in range(EDGE_CHECKS):
+                f = (q + 1) / EDGE_CHECKS
                 px, py = ox + f * (ux - ox), oy + f * (uy - oy)
                 ds2 = (px - sx) ** 2 + (py - sy) ** 2
                 dt2 = (px - tx) ** 2 + (py - ty) ** 2
-                if ds2 < e2:
-                    skip = skip_start
-                elif dt2 < e2:
-                    skip = skip_end
-                else:
-                    skip = skip_path
-                clear = near_radius if min(ds2, dt2) < n2 else radius
-                t = t0_s + (length[key] + f * step_km[d]) * s_per_km
-                if _is_blocked(head_g, meta, samples, nxt, px, py, t, clear, half, skip):
-                    hit = True
-                    break
+                points[q, 0] = px
+                points[q, 1] = py
+                points[q, 2] = t0_s + (length[key] + f * step_km[d]) * s_per_km
+                points[q, 3] = near_radius if min(ds2, dt2) < n2 else radius
+                points[q, 4] = 0.0 if ds2 < e2 else (1.0 if dt2 < e2 else 2.0)
+            hit = _move_blocked(head_g, meta, samples, nxt, points, half, skip_start, skip_end,
+                                skip_path)
             if hit:
                 continue
             stamp[ku] = now
