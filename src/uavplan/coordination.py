@@ -665,18 +665,15 @@ def team_conflicts(paths: list[np.ndarray], nx: int) -> tuple[int, int]:
     for ends in ([p[0] for p in paths if len(p)], [p[-1] for p in paths if len(p)]):
         _, m = np.unique(np.asarray(ends), return_counts=True)
         shared -= int((m * (m - 1) // 2).sum())
+    # per square, each path's diagonals are unique: the crossing pairs are (paths up) x
+    # (paths down), less the paths that fly both
     key = np.concatenate(squares)
     who = np.concatenate(slash)
-    order = np.argsort(key, kind="stable")
-    key, who = key[order], who[order]
-    sq = key // 2
-    cross = 0
-    for s_id in np.unique(sq[1:][sq[1:] == sq[:-1]]):
-        here = sq == s_id
-        up = set(who[here & (key % 2 == 1)].tolist())
-        down = set(who[here & (key % 2 == 0)].tolist())
-        cross += sum(1 for i in up for j in down if i != j)
-    return shared, cross
+    square, at = np.unique(key // 2, return_inverse=True)
+    up = np.bincount(at, weights=key % 2, minlength=len(square)).astype(np.int64)
+    down = np.bincount(at, minlength=len(square)) - up
+    both = np.unique(key // 2 * len(paths) + who, return_counts=True)[1] == 2
+    return shared, int((up * down).sum()) - int(both.sum())
 
 
 def shared_nodes(a: np.ndarray, b: np.ndarray) -> int:
