@@ -24,7 +24,14 @@ from .results import Candidate
 from .smoothing import flown_cost, smooth_path
 from .threats import segment_near, segment_threat_cost
 
-__all__ = ["make_candidate", "CandidateSets"]
+__all__ = ["make_candidate", "CandidateSets", "PARALLEL_NODES"]
+
+#: A plan's first candidates are made on uavplan's threads when their paths have this many
+#: nodes in all: below, a candidate is mostly Python, and threads cost more than its
+#: shortcut saves (measured per plan: crowded maps, about 2,000 nodes, 11 ms on one
+#: thread and 14 ms on two; 20 UAVs, 14,000 nodes, even; 50 UAVs, 50,000 nodes, 0.24 s
+#: and 0.17-0.25 s; 100 UAVs, 150,000 nodes, 2.4 s and 1.3 s).
+PARALLEL_NODES = 30_000
 
 
 def make_candidate(
@@ -122,7 +129,10 @@ class CandidateSets:
         self.shortcuts = bool(shortcuts)
         self.headed = list(headed)
         jobs = [(i, q) for i, qs in enumerate(paths) for q in qs]
-        made = S.on_threads(lambda job: self._make(*job), jobs)
+        if sum(len(q) for _, q in jobs) >= PARALLEL_NODES:
+            made = S.on_threads(lambda job: self._make(*job), jobs)
+        else:
+            made = [self._make(*job) for job in jobs]
         self.sets: list[list[Candidate]] = [[] for _ in paths]
         for (i, _), c in zip(jobs, made, strict=True):
             self.sets[i].append(c)
