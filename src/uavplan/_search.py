@@ -40,10 +40,11 @@ def _pool(n: int) -> ThreadPoolExecutor:
     return pool
 
 
-def on_threads(search: Callable, jobs: Sequence) -> list:
+def on_threads(search: Callable, jobs: Sequence, parallel: bool = True) -> list:
     """``[search(job) for job in jobs]``, on as many threads as numba uses (the searches'
-    kernels release the GIL); the results do not depend on the thread count."""
-    n = min(len(jobs), numba.get_num_threads())
+    kernels release the GIL), or on the calling thread unless ``parallel`` (work too
+    small to pay for the pool); the results do not depend on the thread count."""
+    n = min(len(jobs), numba.get_num_threads()) if parallel else 1
     if n <= 1:
         return [search(job) for job in jobs]
     return list(_pool(n).map(search, jobs))
@@ -199,8 +200,7 @@ def incoming_cost(neighbor, cost):
     return cost_in
 
 
-@njit(cache=True, nogil=True)
-def node_cost_to_go(neighbor, cost, target, blocked):
+def node_cost_to_go(neighbor, cost, target, blocked) -> np.ndarray:
     """Reverse Dijkstra over nodes alone (no turning rule): a lower bound of :func:`cost_to_go`."""
     return node_cost_to_go_in(neighbor, incoming_cost(neighbor, cost), target, blocked)
 

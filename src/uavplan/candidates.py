@@ -129,10 +129,8 @@ class CandidateSets:
         self.shortcuts = bool(shortcuts)
         self.headed = list(headed)
         jobs = [(i, q) for i, qs in enumerate(paths) for q in qs]
-        if sum(len(q) for _, q in jobs) >= PARALLEL_NODES:
-            made = S.on_threads(lambda job: self._make(*job), jobs)
-        else:
-            made = [self._make(*job) for job in jobs]
+        made = S.on_threads(lambda job: self._make(*job), jobs,
+                            sum(len(q) for _, q in jobs) >= PARALLEL_NODES)
         self.sets: list[list[Candidate]] = [[] for _ in paths]
         for (i, _), c in zip(jobs, made, strict=True):
             self.sets[i].append(c)

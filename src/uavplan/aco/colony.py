@@ -59,12 +59,7 @@ def cost_to_go_tables(mesh, targets) -> tuple[np.ndarray, np.ndarray]:
     def search(row: int) -> None:  # each thread writes its own rows
         h[row] = S.node_cost_to_go_in(mesh.neighbor, cost_in, uniq[row], blocked)
 
-    rows = range(len(uniq))
-    if len(uniq) * mesh.n_nodes >= PARALLEL_WORK:
-        S.on_threads(search, rows)
-    else:
-        for row in rows:
-            search(row)
+    S.on_threads(search, range(len(uniq)), len(uniq) * mesh.n_nodes >= PARALLEL_WORK)
     return np.broadcast_to(h[:, :, None], (*h.shape, 8)), slot.astype(np.int64)
 
 
