@@ -13,6 +13,7 @@ largest heading change in 45-degree steps. Each kernel has a slow twin in
 
 from __future__ import annotations
 
+import itertools
 import os
 from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
@@ -43,11 +44,21 @@ def _pool(n: int) -> ThreadPoolExecutor:
 def on_threads(search: Callable, jobs: Sequence, parallel: bool = True) -> list:
     """``[search(job) for job in jobs]``, on as many threads as numba uses (the searches'
     kernels release the GIL), or on the calling thread unless ``parallel`` (work too
-    small to pay for the pool); the results do not depend on the thread count."""
+    small to pay for the pool); the results do not depend on the thread count. The
+    calling thread takes jobs too (:func:`on_lanes`), so a pool thread that a busy core
+    holds back delays only the job it has taken, if any."""
     n = min(len(jobs), numba.get_num_threads()) if parallel else 1
     if n <= 1:
         return [search(job) for job in jobs]
-    return list(_pool(n).map(search, jobs))
+    out = [None] * len(jobs)
+    claim = itertools.count()  # next() on it is atomic: each job is taken once
+
+    def lane(_: int) -> None:
+        while (k := next(claim)) < len(jobs):
+            out[k] = search(jobs[k])
+
+    on_lanes(lane, n)
+    return out
 
 
 def on_lanes(lane: Callable[[int], None], n_lanes: int) -> None:
