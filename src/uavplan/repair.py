@@ -24,6 +24,7 @@ The stop condition is asked between rounds and before each extra order.
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 
@@ -218,15 +219,19 @@ def _timed_heuristic(mesh, bounds) -> Callable[[int], np.ndarray]:
     """The timed search's heuristic towards a target: a lower bound of each node's cost to
     it (the planner's ``bounds``, else a node-only reverse Dijkstra) times
     :data:`REROUTE_WEIGHT`, in float64 as the kernel takes it; made on first use, once per
-    target."""
+    target (the searches share one table of incoming costs, made on the first)."""
     made: dict[int, np.ndarray] = {}
+
+    @functools.cache
+    def incoming() -> np.ndarray:
+        return S.incoming_cost(mesh.neighbor, mesh.cost)
 
     def heuristic(target: int) -> np.ndarray:
         if target not in made:
             h = bounds.get(target)
             if h is None:
                 blocked = np.zeros(mesh.n_nodes, dtype=np.bool_)
-                h = S.node_cost_to_go(mesh.neighbor, mesh.cost, target, blocked)
+                h = S.node_cost_to_go_in(mesh.neighbor, incoming(), target, blocked)
             made[target] = np.ascontiguousarray(h, dtype=np.float64) * REROUTE_WEIGHT
         return made[target]
 
