@@ -42,7 +42,19 @@ def test_blocked_times_are_the_samples_near_a_point():
         got, m = ST._blocked_times(*grid, px, py, 1.5, 0.5, skip, -np.inf, np.inf,
                                    np.empty((4, 2)))
         want = naive.blocked_times(samples, px, py, 1.5, skip)
-        assert np.allclose(got[:m, 0] + 0.5, want) and np.allclose(got[:m, 1] - 0.5, want)
+        assert np.all(np.diff(got[:m, 0]) >= 0)  # sorted by their start
+        assert _union(got[:m]) == _union([(t - 0.5, t + 0.5) for t in want])
+
+
+def _union(spans):
+    """The union of time spans, as its disjoint intervals."""
+    out = []
+    for a, b in sorted(map(tuple, spans)):
+        if out and a <= out[-1][1]:
+            out[-1][1] = max(out[-1][1], b)
+        else:
+            out.append([a, b])
+    return out
 
 
 def _crossing_samples(t_cross, v_mps=250.0, step=0.5):

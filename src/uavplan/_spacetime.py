@@ -101,8 +101,10 @@ def add_samples(head, meta, samples, nxt, track, owner):
 def _blocked_times(head, meta, samples, nxt, px, py, radius, half, skip, t_lo, t_hi, out):
     """The time spans near ``(px, py)`` of owners whose ``skip`` flag is not set, of the
     buckets from ``t_lo - half`` to ``t_hi + half``, as rows ``(t_from - half, t_to +
-    half)`` of ``out`` sorted by their start (a span kept in several buckets may come
-    more than once); returns how many."""
+    half)`` of ``out`` sorted by their start; returns how many. A span that overlaps the
+    one found just before it (most often the next sample of the same UAV) is merged into
+    it, so the rows cover the same times, in fewer rows to sort (a span kept in several
+    buckets may come more than once)."""
     nx = int(meta[3])
     cells = nx * int(meta[4])
     i0, j0 = _cell(meta, px - radius, py - radius)
@@ -117,11 +119,19 @@ def _blocked_times(head, meta, samples, nxt, px, py, radius, half, skip, t_lo, t
                     dx = samples[k, 2] - px
                     dy = samples[k, 3] - py
                     if dx * dx + dy * dy < r2 and not skip[int(samples[k, 4])]:
-                        if m == out.shape[0]:
-                            out = grown_rows(out, m)
-                        out[m, 0] = samples[k, 0] - half
-                        out[m, 1] = samples[k, 1] + half
-                        m += 1
+                        a = samples[k, 0] - half
+                        z = samples[k, 1] + half
+                        if m > 0 and a <= out[m - 1, 1] and z >= out[m - 1, 0]:
+                            # overlaps the last span (the next sample of the same pass,
+                            # as a rule): one span, their union
+                            out[m - 1, 0] = min(out[m - 1, 0], a)
+                            out[m - 1, 1] = max(out[m - 1, 1], z)
+                        else:
+                            if m == out.shape[0]:
+                                out = grown_rows(out, m)
+                            out[m, 0] = a
+                            out[m, 1] = z
+                            m += 1
                     k = nxt[k]
     _sort_spans(out, m)
     return out, m
