@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import csv
 import io
+import itertools
 import json
 import math
 import sys
@@ -149,11 +150,16 @@ def test_flown_export_of_the_paper_mission_flies_launch_to_target_with_its_loops
             centre = _km(w.x, w.y, origin)[0]
             assert np.hypot(*(centre - u["waypoints_km"][0])) == pytest.approx(
                 h["radius_km"], abs=1e-6)
-        # every speed change of the flight, in order
+        # every speed change of the flight, in order; the track, sampled every dt_s, can
+        # miss a stretch of a speed profile shorter than that, and only such a stretch
         flown = tracks[spec.id][:, 3]
-        changes = flown[np.r_[True, np.abs(np.diff(flown)) > 5e-4]]
+        changes = flown[np.r_[True, np.abs(np.diff(flown)) > 5e-4]].tolist()
         speeds = [w.param2 for w in items if w.command == export.MAV_CMD_DO_CHANGE_SPEED]
-        assert speeds == pytest.approx(changes.tolist(), abs=5e-4)
+        rest = iter(speeds)
+        assert all(any(abs(a - b) <= 5e-4 for b in rest) for a in changes)  # in order
+        short = sum(b["t_s"] - a["t_s"] < dt_s for _, u in mine
+                    for a, b in itertools.pairwise(u["speed_profile"] or []))
+        assert len(changes) <= len(speeds) <= len(changes) + short
 
         # length along the waypoints plus the loops against the track flown (CSV). The
         # track flies each corner on an arc of the UAV's turn radius r (none smaller here),

@@ -3,10 +3,12 @@
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 import pytest
 from conftest import scenario_from, with_planner
 
+from uavplan import repair
 from uavplan import separation as S
 from uavplan.generate import crossing_scenario, random_scenario
 from uavplan.mission import simulate
@@ -131,6 +133,28 @@ def test_plans_are_separated_and_their_tracks_follow_them(scenario):
     team = S.check_team([u.motion for u in plan.uavs], scenario.planner.separation_km)
     assert team.violations == ()
     assert_tracks_follow_the_plan(plan)
+
+
+def test_later_etas_tried_beside_the_earlier_give_the_same_plan(monkeypatch):
+    """A team the earliest ETA cannot separate plans the same whether the later ETAs are
+    tried in turn or on a second thread beside the earlier ones (as large teams do): each
+    ETA starts from the candidates before the repair."""
+    sc = crossing_scenario(1)
+    etas = []
+    at_eta = repair._at_eta
+    monkeypatch.setattr(repair, "_at_eta", lambda *a: etas.append(a[2].eta_s) or at_eta(*a))
+    monkeypatch.setattr(numba, "get_num_threads", lambda: 2)
+    plans = []
+    for nodes in (10 ** 9, 0):  # in turn, then beside each other
+        monkeypatch.setattr(repair, "SPECULATE_NODES", nodes)
+        etas.clear()
+        plans.append(plan_team(sc, seed=1))
+        assert len(etas) >= 2 and etas[1] > etas[0]  # it needs a later ETA
+    a, b = (p.to_dict(include_scenario=False) for p in plans)
+    for d in (a, b):
+        d.pop("timing", None)
+    assert a == b
+    assert plans[1].violations == () and plans[1].eta_s > etas[0]
 
 
 def test_nodes_mode_does_not_look_at_time():

@@ -38,7 +38,7 @@ EDGE_CHECKS = 4
 LOOP_CHECK = 16
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def new_grid(x0, y0, cell_km, nx, ny, capacity, t0_s, bucket_s, nt):
     """An empty occupancy grid: ``(head, meta, samples, nxt)``; ``meta`` holds the
     origin, the cell size, the grid's shape, the number of samples, and the time buckets
@@ -53,7 +53,7 @@ def new_grid(x0, y0, cell_km, nx, ny, capacity, t0_s, bucket_s, nt):
     return head, meta, samples, nxt
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _cell(meta, x, y):
     i = int(np.floor((x - meta[0]) / meta[2]))
     j = int(np.floor((y - meta[1]) / meta[2]))
@@ -61,7 +61,7 @@ def _cell(meta, x, y):
     return min(max(i, 0), nx - 1), min(max(j, 0), ny - 1)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _bucket(meta, t):
     b = (t - meta[6]) / meta[7]
     nt = int(meta[8])
@@ -72,7 +72,7 @@ def _bucket(meta, t):
     return int(b)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _put(head, meta, samples, nxt, t_from, t_to, x, y, owner):
     i, j = _cell(meta, x, y)
     cells = int(meta[3]) * int(meta[4])
@@ -88,7 +88,7 @@ def _put(head, meta, samples, nxt, t_from, t_to, x, y, owner):
         meta[5] = n + 1
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def add_samples(head, meta, samples, nxt, track, owner):
     """Put a UAV's sampled positions (rows ``t, x, y``) into the grid as ``owner``'s."""
     for r in range(track.shape[0]):
@@ -97,7 +97,7 @@ def add_samples(head, meta, samples, nxt, track, owner):
                  owner)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _blocked_times(head, meta, samples, nxt, px, py, radius, half, skip, t_lo, t_hi, out):
     """The time spans near ``(px, py)`` of owners whose ``skip`` flag is not set, of the
     buckets from ``t_lo - half`` to ``t_hi + half``, as rows ``(t_from - half, t_to +
@@ -137,7 +137,7 @@ def _blocked_times(head, meta, samples, nxt, px, py, radius, half, skip, t_lo, t
     return out, m
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _sort_spans(out, m):
     """Sort rows ``0 .. m - 1`` of ``out`` by their first column, in place: a heapsort
     (numba's ``argsort`` costs seconds of compiling for what this does)."""
@@ -162,7 +162,7 @@ def _sort_spans(out, m):
             root = child
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _free_parts(lo, hi, spans, m, out_lo, out_hi, cap):
     """``[lo, hi]`` less the ``spans`` (sorted by their start): the parts, at most ``cap``,
     written to ``out_*`` from index 0; returns how many."""
@@ -189,7 +189,7 @@ def _free_parts(lo, hi, spans, m, out_lo, out_hi, cap):
     return n
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def schedule(s_km, xy, vmin, vmax, t_dep, t_arr, head, meta, samples, nxt, radius, half,
              skip_at):
     """The times to pass each knot (see the module's description), or an empty array when
@@ -299,7 +299,7 @@ def schedule(s_km, xy, vmin, vmax, t_dep, t_arr, head, meta, samples, nxt, radiu
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _move_blocked(head, meta, samples, nxt, points, half, skip_start, skip_end, skip_path):
     """Whether any of a move's ``points`` (rows ``(x, y, t, clearance, exemptions)``) is
     blocked: a sample lies within the point's clearance of it and ``half`` of its time,
@@ -353,7 +353,7 @@ def search_work(n_nodes: int) -> tuple:
     return work
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def timed_astar(neighbor, cost, step_km, nx, spacing, h, start, head, target, turn, t0_s,
                 s_per_km, head_g, meta, samples, nxt, radius, half, skip_start, skip_end,
                 skip_path, exempt_km, budget, near_radius, near_km, work):

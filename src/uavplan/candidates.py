@@ -11,6 +11,7 @@ the decider chooses among them.
 
 from __future__ import annotations
 
+import copy
 import math
 
 import numpy as np
@@ -157,6 +158,12 @@ class CandidateSets:
                 return k, False
         self.sets[i].append(self._make(i, nodes, shortcuts))
         return len(self.sets[i]) - 1, True
+
+    def fork(self) -> CandidateSets:
+        """A copy whose lists grow apart from these (the candidates in them are shared)."""
+        other = copy.copy(self)
+        other.sets = [list(cs) for cs in self.sets]
+        return other
 
     def options(self) -> list[list[Option]]:
         """The candidates as the decider sees them: nodes, the cost it ranks by, flown

@@ -97,16 +97,16 @@ class _Flights:
     starts, where one is within ``within_km`` of a circle). Memoised: the
     space-time repair asks again for the same choices."""
 
-    def __init__(self, mesh: Mesh, cands, avoid_km=None, within_km: float = 0.0) -> None:
-        self.mesh, self.cands, self.avoid_km, self.within_km = mesh, cands, avoid_km, within_km
+    def __init__(self, mesh: Mesh, avoid_km=None, within_km: float = 0.0) -> None:
+        self.mesh, self.avoid_km, self.within_km = mesh, avoid_km, within_km
         self._memo: dict = {}
 
-    def __call__(self, i: int, a: int, timing: Timing) -> tuple:
-        """``(trajectory, hold, threat of one loop)``; ``hold`` is ``(loops, radius,
-        clockwise)`` or ``None``."""
-        key = (i, a, timing)
+    def __call__(self, i: int, candidate, timing: Timing) -> tuple:
+        """``(trajectory, hold, threat of one loop)`` of UAV ``i`` flying ``candidate``;
+        ``hold`` is ``(loops, radius, clockwise)`` or ``None``."""
+        key = (i, candidate, timing)
         if key not in self._memo:
-            flight = self.cands[i][a].flight
+            flight = candidate.flight
             if timing.hold_loops:
                 avoid = None if self.avoid_km is None else self.avoid_km[i]
                 traj, clockwise, threat = _held_trajectory(self.mesh, flight, timing, avoid,
@@ -142,7 +142,7 @@ def _uav_plans(mesh, uavs, departures, cands, decision: Decision, found: Planner
         if chosen is not None:
             traj = chosen.trajectory
             if timing is not None and a is not None:
-                traj, hold, threat = flights(i, a, timing)
+                traj, hold, threat = flights(i, chosen, timing)
                 if threat > 0:
                     notes.append(f"{u.id}: its holding loop passes through a threat either "
                                  "way round")
@@ -297,7 +297,7 @@ def plan_team(
 
     nodes = p.deconfliction == "nodes"
 
-    def decide_now(seeds, not_before_s=None) -> Decision:
+    def decide_now(seeds, not_before_s=None, cands=cands) -> Decision:
         options = cands.options()
         # space-time and none: the decider chooses without the shared-node rule
         free = None if nodes else np.zeros((sum(map(len, options)),) * 2, dtype=np.int64)
@@ -322,7 +322,7 @@ def plan_team(
                           for d in departures], dtype=float).reshape(-1, 2)
     avoid = ([np.delete(starts_km, i, axis=0) for i in range(len(uavs))] if space_time
              else None)
-    flights = _Flights(mesh, cands, avoid, 2.0 * p.separation_km)
+    flights = _Flights(mesh, avoid, 2.0 * p.separation_km)
     tables = None
     before = [d.before for d in departures]
     if nodes and p.repair and planner.repairs:
@@ -330,10 +330,10 @@ def plan_team(
     elif space_time and p.repair and planner.repairs:
         notes = stand_ins(query, cands, query.ids)
         separated = separate_in_space_time(
-            query, cands, lambda later: decide_now([], later),
-            lambda d: _flown(d, uavs, departures, flights), p.separation_km, stop, query.ids,
-            before, p.speed_profiles, found.bounds)
-        decision, tables = separated.decision, separated.tables
+            query, cands, lambda later, own: decide_now([], later, own),
+            lambda d, own: _flown(d, own, uavs, departures, flights), p.separation_km, stop,
+            query.ids, before, p.speed_profiles, found.bounds)
+        decision, tables, cands = separated.decision, separated.tables, separated.cands
     else:
         decision, notes = decide_now([]), []
     plans = _uav_plans(mesh, uavs, departures, cands, decision, found, notes, flights, tables)
@@ -370,19 +370,20 @@ def plan_team(
     )
 
 
-def _flown(decision: Decision, uavs, departures, flights: _Flights) -> list[Flown]:
-    """Each UAV's flight under a decision, as the space-time repair sees it."""
+def _flown(decision: Decision, cands, uavs, departures, flights: _Flights) -> list[Flown]:
+    """Each UAV's flight under a decision among ``cands``, as the space-time repair sees
+    it."""
     out = []
     for i, (u, d) in enumerate(zip(uavs, departures, strict=True)):
         a, timing = decision.choice[i], decision.timing[i]
         if a is None or timing is None:
             out.append(Flown(None, d.offset_s, None, tuple(u.speed_mps)))
             continue
-        traj = flights(i, a, timing)[0]
+        traj = flights(i, cands[i][a], timing)[0]
         arrival = (decision.eta_s if decision.eta_s is not None
                    else d.offset_s + traj.length_km * 1000.0 / timing.speed_mps)
         out.append(Flown(traj, d.offset_s, arrival, tuple(u.speed_mps), timing,
-                         flights.cands[i][a].flight))
+                         cands[i][a].flight))
     return out
 
 

@@ -28,6 +28,7 @@ import functools
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 
+import numba
 import numpy as np
 
 from . import _search as S
@@ -39,7 +40,7 @@ from .coordination import Decision
 from .mesh import allowed_turn
 from .planners import Query
 from .smoothing import Trajectory
-from .stop import Stop
+from .stop import Flag, Stop
 
 __all__ = ["repair_conflicts", "stand_ins", "separate_in_space_time", "Flown", "Separated",
            "EXTRA_ORDERS", "EXTRA_ORDERS_UAVS", "REROUTE_ROUNDS"]
@@ -189,12 +190,14 @@ class Flown:
 @dataclass(frozen=True, eq=False)
 class Separated:
     """The space-time repair's answer: the decision, each UAV's timetable (``None`` if it
-    does not fly) and the team's conflicts flying them."""
+    does not fly), the team's conflicts flying them, and the candidates the decision's
+    choice indexes."""
 
     decision: Decision
     tables: list
     separation: sep_mod.Separation
     notes: list[str]
+    cands: CandidateSets
 
 
 #: Later ETAs tried, as shares of the flight time to the earliest ETA: a later ETA gives
@@ -210,6 +213,12 @@ REROUTE_BUDGET = 4
 REROUTE_WEIGHT = 1.1
 #: Timed searches per reroute at most (each at the speed the last one's path takes).
 REROUTE_SPEED_TRIES = 3
+#: A repair whose earliest choice flies paths of this many mesh nodes in all (a large
+#: team: seconds a pass) tries the later ETAs on uavplan's threads while it tries the
+#: earlier ones, as many at once as there are threads; a later one stops as soon as an
+#: earlier one is separated. The ETAs do not depend on each other, so the plan is the
+#: same on any number of threads.
+SPECULATE_NODES = 30_000
 #: What a timed reroute keeps beyond the separation away from its ends (km, at least the
 #: mesh spacing): flown a little faster or slower than the search assumed, it stays clear.
 REROUTE_BERTH_KM = 1.0
@@ -301,7 +310,7 @@ def _without_loops(mesh, path: np.ndarray, heading: int, turn: int) -> np.ndarra
     return np.array(path, dtype=np.int64)
 
 
-SpaceTimeDecide = Callable[["float | None"], Decision]
+SpaceTimeDecide = Callable[["float | None", CandidateSets], Decision]
 
 #: A holding UAV that could not be timed, or is in conflict, is given this share of its
 #: speed range above its least speed (and loops to match) in the next pass: at the least
@@ -470,9 +479,52 @@ def _box(motion: np.ndarray, margin_km: float) -> np.ndarray:
     return np.concatenate([xy.min(axis=0) - margin_km, xy.max(axis=0) + margin_km])
 
 
+def _at_eta(query: Query, cands: CandidateSets, decision: Decision, fly, separation_km: float,
+            stop: Stop, ids, before: list, profiles: bool, heuristic) -> tuple:
+    """The passes of :func:`separate_in_space_time` at one ETA, from the decider's
+    ``decision``, rerouting into ``cands`` (this ETA's own): ``((pairs, cost), Separated)``
+    of the first conflict-free pass, else of the one with the fewest conflicting pairs (then
+    the cheapest)."""
+    index = {uid: k for k, uid in enumerate(ids)}
+    best = None
+    first: list[int] = []  # the UAVs a reroute pass could not place: timed first next
+    slack: set[int] = set()  # the UAVs that fly their loops faster (if they hold)
+    passes = (False, *(True,) * REROUTE_PASSES)
+    if not any(decision.hold):
+        # with no UAV holding, the first reroute pass would time the UAVs before the
+        # first one timing alone cannot place just as timing alone did
+        passes = passes[1:]
+    for reroute in passes:
+        # each pass keeps the reroutes of the passes before
+        if slack:
+            decision = _hold_slack(decision, fly(decision), sorted(slack))
+        decision, flown, tables, motions, failed = _time_team(
+            query, cands, decision, fly, separation_km, before, stop, reroute,
+            heuristic, first, profiles)
+        motions = [sep_mod.after(b, m) if m is not None else None
+                   for m, b in zip(motions, before, strict=True)]
+        checked = sep_mod.check_team(motions, separation_km, ids)
+        pairs = len({v.uavs for v in checked.violations})
+        cost = sum(cands[i][a].planning_cost for i, a in enumerate(decision.choice)
+                   if a is not None)
+        if best is None or (pairs, cost) < best[0]:
+            best = ((pairs, cost), Separated(decision, tables, checked, [], cands))
+        if not pairs or stop():
+            break
+        near = [index[u] for v in checked.violations for u in v.uavs]
+        again = list(dict.fromkeys(failed + near + first))
+        if again == first and set(again) <= slack:
+            break  # another pass would time them the same way
+        if reroute:  # after timing alone the next pass reroutes them where they failed
+            first = again
+        slack |= set(again)
+    return best
+
+
 def separate_in_space_time(query: Query, cands: CandidateSets, decide: SpaceTimeDecide,
-                           fly: Callable[[Decision], list[Flown]], separation_km: float,
-                           stop: Stop, ids, before: Sequence[np.ndarray | None] | None = None,
+                           fly: Callable[[Decision, CandidateSets], list[Flown]],
+                           separation_km: float, stop: Stop, ids,
+                           before: Sequence[np.ndarray | None] | None = None,
                            profiles: bool = True, bounds=None) -> Separated:
     """Keep every pair of UAVs ``separation_km`` apart at every instant.
 
@@ -491,52 +543,50 @@ def separate_in_space_time(query: Query, cands: CandidateSets, decide: SpaceTime
     (a timed A*, its new path offered as a candidate), and a holding one among them flies
     its loops faster (:data:`HOLD_SLACK`). If conflicts still remain, the same is tried at
     a later ETA (:data:`ETA_STEPS`: it gives the UAVs speed slack, but makes every holding
-    UAV fly more loops). The first conflict-free plan is returned, else the one with the
-    fewest conflicting pairs (then the cheapest). ``bounds`` may give, per target node, a
-    lower bound of each node's cost to it (the planner's), for the timed searches.
+    UAV fly more loops), from the candidates as they were before the repair (each ETA
+    reroutes into its own copy of them, :meth:`CandidateSets.fork`, so the ETAs do not
+    depend on each other). The first conflict-free plan is returned, else the one with the
+    fewest conflicting pairs (then the cheapest), with the candidates its choice indexes.
+
+    ``decide(later, cands)`` is the decider's choice among ``cands`` (at the ETA ``later``,
+    or the earliest when ``None``), ``fly(decision, cands)`` the flights of a decision.
+    ``bounds`` may give, per target node, a lower bound of each node's cost to it (the
+    planner's), for the timed searches.
     """
     heuristic = _timed_heuristic(query.mesh, bounds or {})
     before = [None] * len(cands) if before is None else list(before)
-    best = None
-    earliest = decide(None)
+    earliest = decide(None, cands)
     levels = [None]
     if earliest.eta_s is not None:
-        span = earliest.eta_s - min(f.departure_s for f in fly(earliest))
+        span = earliest.eta_s - min(f.departure_s for f in fly(earliest, cands))
         levels += [earliest.eta_s + step * span for step in ETA_STEPS[1:]]
-    index = {uid: k for k, uid in enumerate(ids)}
-    for later in levels:
-        first: list[int] = []  # the UAVs a reroute pass could not place: timed first next
-        slack: set[int] = set()  # the UAVs that fly their loops faster (if they hold)
-        decision = earliest if later is None else decide(later)
-        passes = (False, *(True,) * REROUTE_PASSES)
-        if not any(decision.hold):
-            # with no UAV holding, the first reroute pass would time the UAVs before the
-            # first one timing alone cannot place just as timing alone did
-            passes = passes[1:]
-        for reroute in passes:
-            # each pass keeps the reroutes of the passes before
-            if slack:
-                decision = _hold_slack(decision, fly(decision), sorted(slack))
-            decision, flown, tables, motions, failed = _time_team(
-                query, cands, decision, fly, separation_km, before, stop, reroute,
-                heuristic, first, profiles)
-            motions = [sep_mod.after(b, m) if m is not None else None
-                       for m, b in zip(motions, before, strict=True)]
-            checked = sep_mod.check_team(motions, separation_km, ids)
-            pairs = len({v.uavs for v in checked.violations})
-            cost = sum(cands[i][a].planning_cost for i, a in enumerate(decision.choice)
-                       if a is not None)
-            if best is None or (pairs, cost) < best[0]:
-                best = ((pairs, cost), Separated(decision, tables, checked, []))
-            if not pairs or stop():
+
+    nodes = sum(len(cands[i][a].nodes) for i, a in enumerate(earliest.choice)
+                if a is not None)
+    lanes = numba.get_num_threads() if nodes >= SPECULATE_NODES else 1
+
+    def at_eta(later, moot: list[Flag], j: int) -> tuple:
+        """The passes at the ETA ``later`` (``moot[j]`` stops them; they set the flags of
+        the later ETAs beside it once separated)."""
+        own = cands.fork()
+        decision = earliest if later is None else decide(later, own)
+        found = _at_eta(query, own, decision, lambda d: fly(d, own), separation_km,
+                        stop | moot[j], ids, before, profiles, heuristic)
+        if not found[0][0]:
+            for flag in moot[j + 1:]:
+                flag.set()
+        return found
+
+    best = None
+    for k in range(0, len(levels), lanes):
+        batch = levels[k:k + lanes]
+        moot = [Flag() for _ in batch]
+        jobs = [(later, moot, j) for j, later in enumerate(batch)]
+        for found in S.on_threads(lambda job: at_eta(*job), jobs, len(batch) > 1):
+            if best is None or found[0] < best[0]:
+                best = found
+            if not best[0][0] or stop():
                 return best[1]
-            near = [index[u] for v in checked.violations for u in v.uavs]
-            again = list(dict.fromkeys(failed + near + first))
-            if again == first and set(again) <= slack:
-                break  # another pass would time them the same way
-            if reroute:  # after timing alone the next pass reroutes them where they failed
-                first = again
-            slack |= set(again)
     return best[1]
 
 

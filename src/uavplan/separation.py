@@ -260,7 +260,7 @@ def _leg_rows(leg: Leg) -> np.ndarray:
 # rate p4 (rad/s). Row 0 is the wait at the start, from -inf to the departure.
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _kinematics(m):
     n = m.shape[0]
     kin = np.zeros((n + 1, 9))
@@ -298,7 +298,7 @@ def _kinematics(m):
     return kin
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _xy(kin, i, t):
     r = kin[i]
     tau = t - r[3]
@@ -308,7 +308,7 @@ def _xy(kin, i, t):
     return r[4] + r[6] * tau, r[5] + r[7] * tau
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _state(kin, i, t):
     """Position, velocity and acceleration of row ``i`` at ``t``."""
     r = kin[i]
@@ -322,7 +322,7 @@ def _state(kin, i, t):
     return r[4] + r[6] * tau, r[5] + r[7] * tau, r[6], r[7], 0.0, 0.0
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _rates(kin, i):
     """Speed (km/s), acceleration and jerk bounds of row ``i``."""
     r = kin[i]
@@ -332,21 +332,21 @@ def _rates(kin, i):
     return np.hypot(r[6], r[7]), 0.0, 0.0
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _row_at(kin, t):
     """The row flown at ``t``: the first whose end is after ``t`` (the last at the end)."""
     i = np.searchsorted(kin[:, 2], t, side="right")
     return min(i, kin.shape[0] - 1)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _f(ka, i, kb, j, t):
     xa, ya = _xy(ka, i, t)
     xb, yb = _xy(kb, j, t)
     return (xa - xb) ** 2 + (ya - yb) ** 2
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _chord_extreme(fa, fb, h, k, lower):
     """The least (``lower``) or greatest value on ``[0, h]`` of ``fa + (fb - fa) u / h -
     k u (h - u) / 2``: ``f``'s bound when ``f''`` is at most (least) ``k``."""
@@ -358,7 +358,7 @@ def _chord_extreme(fa, fb, h, k, lower):
     return fa + (fb - fa) * u / h - 0.5 * k * u * (h - u)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _bounds(ka, i, kb, j, a, b, fa, fb, v, acc, jerk):
     """Lower and upper bounds of the squared distance on ``[a, b]``, and its value at the
     midpoint (``v, acc, jerk``: bounds of the pair's relative motion)."""
@@ -376,14 +376,14 @@ def _bounds(ka, i, kb, j, a, b, fa, fb, v, acc, jerk):
     return (_chord_extreme(fa, fb, h, top, True), _chord_extreme(fa, fb, h, bottom, False), fm)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _pair_rates(ka, i, kb, j):
     va, aa, ja = _rates(ka, i)
     vb, ab, jb = _rates(kb, j)
     return va + vb, aa + ab, ja + jb
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _lines(ka, i, kb, j, a):
     """Relative position at ``a`` and relative velocity of two rows on lines."""
     xa, ya = _xy(ka, i, a)
@@ -391,7 +391,7 @@ def _lines(ka, i, kb, j, a):
     return xa - xb, ya - yb, ka[i, 6] - kb[j, 6], ka[i, 7] - kb[j, 7]
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _interval_min(ka, i, kb, j, a, b, best_d, best_t, stack):
     """The least distance on ``[a, b]`` if it is below ``best_d - TOL_KM``: ``(d, t)``,
     ``best_d, best_t`` otherwise. Exact for two lines, branch and bound otherwise."""
@@ -430,7 +430,7 @@ def _interval_min(ka, i, kb, j, a, b, best_d, best_t, stack):
     return best_d, best_t
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _push(buf, n, value):
     if n == buf.shape[0]:
         buf = grown(buf, n)
@@ -438,7 +438,7 @@ def _push(buf, n, value):
     return buf, n + 1
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _interval_roots(ka, i, kb, j, a, b, fa, fb, level2, roots, stack):
     """The times in ``(a, b)``, in order, at which the squared distance crosses ``level2``
     (to ``TOL_S``): ``(roots, count)``, ``roots`` grown if needed."""
@@ -480,14 +480,14 @@ def _interval_roots(ka, i, kb, j, a, b, fa, fb, level2, roots, stack):
 # -- kernels: two motions over a time range ---------------------------------------------------
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _advance(kin, i, t):
     while i < kin.shape[0] - 1 and kin[i, 2] <= t:
         i += 1
     return i
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _scan_min(ka, kb, ta, tb, best_d, best_t, stack):
     """The least distance of two motions on ``[ta, tb]`` if below ``best_d``."""
     i, j = _row_at(ka, ta), _row_at(kb, ta)
@@ -503,7 +503,7 @@ def _scan_min(ka, kb, ta, tb, best_d, best_t, stack):
             return best_d, best_t
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _close(out, n, t_from, t_to, d, t):
     if n == out.shape[0]:
         out = grown_rows(out, n)
@@ -511,7 +511,7 @@ def _close(out, n, t_from, t_to, d, t):
     return out, n + 1
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _scan_violations(ka, kb, ta, tb, level, out, n, stack, roots):
     """Append to ``out`` every maximal interval of ``[ta, tb]`` in which two motions are
     closer than ``level``, as ``(t_from, t_to, least distance, its time)``."""
@@ -562,7 +562,7 @@ def _scan_violations(ka, kb, ta, tb, level, out, n, stack, roots):
     return out, n
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _disc_times(kin, cx, cy, radius):
     """A motion and the disc of ``radius`` about ``(cx, cy)``: the end of the time inside it
     that its departure begins (``-inf`` if it departs outside, ``inf`` if it never leaves),
@@ -581,7 +581,7 @@ def _disc_times(kin, cx, cy, radius):
     return first_exit, last_entry
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _positions(kin, t):
     out = np.empty((t.shape[0], 2))
     end = kin[kin.shape[0] - 1, 2]
@@ -596,7 +596,7 @@ def _positions(kin, t):
 # -- kernels: the team ------------------------------------------------------------------------
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _grow_box(box, x, y):
     box[0] = min(box[0], x)
     box[1] = min(box[1], y)
@@ -604,7 +604,7 @@ def _grow_box(box, x, y):
     box[3] = max(box[3], y)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _row_box(kin, i, s, e, box):
     """Grow ``box`` by the positions of row ``i`` on ``[s, e]``."""
     x, y = _xy(kin, i, s)
@@ -622,7 +622,7 @@ def _row_box(kin, i, s, e, box):
                 _grow_box(box, r[4] + r[6] * np.cos(ang), r[5] + r[6] * np.sin(ang))
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _team_boxes(kin, off, t0, dt, nb):
     """Each UAV's bounding box in each time bucket (``xmin > xmax`` where it is gone)."""
     n_uav = off.shape[0] - 1
@@ -642,14 +642,14 @@ def _team_boxes(kin, off, t0, dt, nb):
     return boxes
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _gap2(p, q):
     dx = max(0.0, p[0] - q[2], q[0] - p[2])
     dy = max(0.0, p[1] - q[3], q[1] - p[3])
     return dx * dx + dy * dy
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _team_scan(kin, off, lo, hi, t0, dt, boxes, grid, level, find_min):
     """Every pair's conflicts, closer than ``level`` (``find_min`` False: rows ``(u, v,
     t_from, t_to, d, t)``), or the least distance of any pair if below ``level``

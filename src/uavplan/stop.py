@@ -9,10 +9,11 @@ compiled kernel. Conditions compose with ``|`` (stop when any of them says so).
 
 from __future__ import annotations
 
+import threading
 import time
 from dataclasses import dataclass
 
-__all__ = ["Stop", "Never", "Deadline", "AnyOf", "NEVER", "within"]
+__all__ = ["Stop", "Never", "Deadline", "AnyOf", "Flag", "NEVER", "within"]
 
 
 class Stop:
@@ -56,6 +57,19 @@ class AnyOf(Stop):
 
     def __call__(self) -> bool:
         return any(part() for part in self.parts)
+
+
+class Flag(Stop):
+    """Stop once :meth:`set` (by another thread, say: work that has become moot)."""
+
+    def __init__(self) -> None:
+        self._event = threading.Event()
+
+    def set(self) -> None:
+        self._event.set()
+
+    def __call__(self) -> bool:
+        return self._event.is_set()
 
 
 NEVER = Never()
