@@ -60,12 +60,16 @@ def test_cost_to_go_and_astar_match_the_twin(mesh, turn, with_blocked):
     assert searched > 10
 
 
-def test_node_cost_to_go_matches_twin(mesh):
-    blocked = np.zeros(mesh.n_nodes, dtype=np.bool_)
-    blocked[[8, 9, 15, 22]] = True
-    targets = np.array([0, 17, mesh.n_nodes - 1], dtype=np.int64)
-    for mask in (np.zeros_like(blocked), blocked):
-        for target in targets:
+@pytest.mark.parametrize("threat_weight", [0.75, 1.0])
+def test_node_cost_to_go_matches_twin(threat_weight):
+    """Bit for bit, with moves through threats far dearer than the buckets reach (they
+    wait in the heap) and, at threat weight 1, moves that cost nothing (the heap alone)."""
+    threats = [ThreatDisc(2.6, 2.4, 1.7, 2.0), ThreatDisc(9.0, 6.0, 2.5, 1.0)]
+    mesh = Mesh(14, 11, 0.5, threats, threat_weight, keep_out_per_km=1e6)
+    assert (mesh.cost.min() > 0) == (threat_weight < 1)
+    rng = np.random.default_rng(1)
+    for mask in (np.zeros(mesh.n_nodes, dtype=np.bool_), _blocked(mesh, rng, 60)):
+        for target in (0, 170, mesh.n_nodes - 1, *rng.integers(0, mesh.n_nodes, 3)):
             got = S.node_cost_to_go(mesh.neighbor, mesh.cost, target, mask)
             want = naive.node_cost_to_go(mesh.neighbor, mesh.cost, target, mask)
             assert np.array_equal(got, want)

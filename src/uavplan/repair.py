@@ -232,15 +232,16 @@ def _timed_heuristic(mesh, bounds) -> Callable[[int], np.ndarray]:
     made: dict[int, np.ndarray] = {}
 
     @functools.cache
-    def incoming() -> np.ndarray:
-        return S.incoming_cost(mesh.neighbor, mesh.cost)
+    def incoming() -> tuple[np.ndarray, float]:
+        cost_in = S.incoming_cost(mesh.neighbor, mesh.cost)
+        return cost_in, float(cost_in.min())
 
     def heuristic(target: int) -> np.ndarray:
         if target not in made:
             h = bounds.get(target)
             if h is None:
                 blocked = np.zeros(mesh.n_nodes, dtype=np.bool_)
-                h = S.node_cost_to_go_in(mesh.neighbor, incoming(), target, blocked)
+                h = S.node_cost_to_go_in(mesh.neighbor, *incoming(), target, blocked)
             made[target] = np.ascontiguousarray(h, dtype=np.float64) * REROUTE_WEIGHT
         return made[target]
 

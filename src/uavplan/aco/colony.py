@@ -53,11 +53,12 @@ def cost_to_go_tables(mesh, targets) -> tuple[np.ndarray, np.ndarray]:
     uniq, slot = np.unique(np.asarray(targets, dtype=np.int64), return_inverse=True)
     blocked = np.zeros(mesh.n_nodes, dtype=np.bool_)
     cost_in = S.incoming_cost(mesh.neighbor, mesh.cost)
+    cheapest = float(cost_in.min())
 
     h = np.empty((len(uniq), mesh.n_nodes), dtype=np.float32)
 
     def search(row: int) -> None:  # each thread writes its own rows
-        h[row] = S.node_cost_to_go_in(mesh.neighbor, cost_in, uniq[row], blocked)
+        h[row] = S.node_cost_to_go_in(mesh.neighbor, cost_in, cheapest, uniq[row], blocked)
 
     S.on_threads(search, range(len(uniq)), len(uniq) * mesh.n_nodes >= PARALLEL_WORK)
     return np.broadcast_to(h[:, :, None], (*h.shape, 8)), slot.astype(np.int64)
