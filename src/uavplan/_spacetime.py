@@ -306,32 +306,41 @@ def _move_blocked(head, meta, samples, nxt, points, half, skip_start, skip_end, 
     and its owner is not exempt there (in ``skip_start``, ``skip_end`` or ``skip_path`` as
     the last column is 0, 1 or 2). One walk over the cells and buckets the points reach
     together (they lie within a move of each other), each sample tried against each."""
-    reach = points[:, 3].max()
+    m = points.shape[0]
+    reach = 0.0
+    x0 = x1 = points[0, 0]
+    y0 = y1 = points[0, 1]
+    t_lo = t_hi = points[0, 2]
+    for q in range(m):  # one pass (reductions over the columns cost more than the walk)
+        reach = max(reach, points[q, 3])
+        x0, x1 = min(x0, points[q, 0]), max(x1, points[q, 0])
+        y0, y1 = min(y0, points[q, 1]), max(y1, points[q, 1])
+        t_lo, t_hi = min(t_lo, points[q, 2]), max(t_hi, points[q, 2])
     nx = int(meta[3])
     cells = nx * int(meta[4])
-    i0, j0 = _cell(meta, points[:, 0].min() - reach, points[:, 1].min() - reach)
-    i1, j1 = _cell(meta, points[:, 0].max() + reach, points[:, 1].max() + reach)
-    m = points.shape[0]
-    for b in range(_bucket(meta, points[:, 2].min() - half),
-                   _bucket(meta, points[:, 2].max() + half) + 1):
+    i0, j0 = _cell(meta, x0 - reach, y0 - reach)
+    i1, j1 = _cell(meta, x1 + reach, y1 + reach)
+    for b in range(_bucket(meta, t_lo - half), _bucket(meta, t_hi + half) + 1):
         for j in range(j0, j1 + 1):
             for i in range(i0, i1 + 1):
                 k = head[b * cells + j * nx + i]
                 while k >= 0:
-                    owner = int(samples[k, 4])
-                    for q in range(m):
-                        t = points[q, 2]
-                        if not samples[k, 0] - half < t < samples[k, 1] + half:
-                            continue
-                        dx = samples[k, 2] - points[q, 0]
-                        dy = samples[k, 3] - points[q, 1]
-                        if dx * dx + dy * dy >= points[q, 3] * points[q, 3]:
-                            continue
-                        which = points[q, 4]
-                        skip = skip_start if which == 0.0 else (
-                            skip_end if which == 1.0 else skip_path)
-                        if not skip[owner]:
-                            return True
+                    # most samples of a bucket are at other times than the move: one test
+                    if samples[k, 0] - half < t_hi and t_lo < samples[k, 1] + half:
+                        owner = int(samples[k, 4])
+                        for q in range(m):
+                            t = points[q, 2]
+                            if not samples[k, 0] - half < t < samples[k, 1] + half:
+                                continue
+                            dx = samples[k, 2] - points[q, 0]
+                            dy = samples[k, 3] - points[q, 1]
+                            if dx * dx + dy * dy >= points[q, 3] * points[q, 3]:
+                                continue
+                            which = points[q, 4]
+                            skip = skip_start if which == 0.0 else (
+                                skip_end if which == 1.0 else skip_path)
+                            if not skip[owner]:
+                                return True
                     k = nxt[k]
     return False
 
