@@ -215,9 +215,9 @@ REROUTE_WEIGHT = 1.1
 REROUTE_SPEED_TRIES = 3
 #: A repair whose earliest choice flies paths of this many mesh nodes in all (a large
 #: team: seconds a pass) tries the later ETAs on uavplan's threads while it tries the
-#: earlier ones, as many at once as there are threads; a later one stops as soon as an
-#: earlier one is separated. The ETAs do not depend on each other, so the plan is the
-#: same on any number of threads.
+#: earlier ones, each thread taking the next ETA when it is free; a later one stops as
+#: soon as an earlier one is separated. The ETAs do not depend on each other, so the plan
+#: is the same on any number of threads.
 SPECULATE_NODES = 30_000
 #: What a timed reroute keeps beyond the separation away from its ends (km, at least the
 #: mesh spacing): flown a little faster or slower than the search assumed, it stays clear.
@@ -566,11 +566,16 @@ def separate_in_space_time(query: Query, cands: CandidateSets, decide: SpaceTime
                 if a is not None)
     lanes = numba.get_num_threads() if nodes >= SPECULATE_NODES else 1
 
-    def at_eta(later, moot: list[Flag], j: int) -> tuple:
-        """The passes at the ETA ``later`` (``moot[j]`` stops them; they set the flags of
-        the later ETAs beside it once separated)."""
+    moot = [Flag() for _ in levels]  # set once an earlier ETA is separated
+
+    def at_eta(j: int) -> tuple | None:
+        """The passes at ETA ``j`` (``None`` for a later one that is moot: an earlier one
+        is separated, or the deadline has come); once separated they make the later ETAs
+        moot."""
+        if j and (moot[j]() or stop()):
+            return None
         own = cands.fork()
-        decision = earliest if later is None else decide(later, own)
+        decision = earliest if levels[j] is None else decide(levels[j], own)
         found = _at_eta(query, own, decision, lambda d: fly(d, own), separation_km,
                         stop | moot[j], ids, before, profiles, heuristic)
         if not found[0][0]:
@@ -578,16 +583,13 @@ def separate_in_space_time(query: Query, cands: CandidateSets, decide: SpaceTime
                 flag.set()
         return found
 
+    # a large team's ETAs on the pool: each thread takes the next ETA when it is free
     best = None
-    for k in range(0, len(levels), lanes):
-        batch = levels[k:k + lanes]
-        moot = [Flag() for _ in batch]
-        jobs = [(later, moot, j) for j, later in enumerate(batch)]
-        for found in S.on_threads(lambda job: at_eta(*job), jobs, len(batch) > 1):
-            if best is None or found[0] < best[0]:
-                best = found
-            if not best[0][0] or stop():
-                return best[1]
+    for found in S.on_threads(at_eta, range(len(levels)), lanes > 1):
+        if found is not None and (best is None or found[0] < best[0]):
+            best = found
+        if not best[0][0] or stop():
+            break
     return best[1]
 
 
