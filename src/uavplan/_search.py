@@ -199,22 +199,24 @@ def cost_to_go(neighbor, cost, target, turn, blocked):
 
 @njit(cache=True, nogil=True)
 def incoming_cost(neighbor, cost):
-    """``cost_in[v, b]``: the cost of the move into ``v`` with heading ``b`` (from its
-    neighbour ``neighbor[v, b + 4]``), ``inf`` where there is none. A reverse search reads
-    it in ``v``'s own row instead of one row per neighbour."""
+    """``(cost_in, cheapest)``: ``cost_in[v, b]`` is the cost of the move into ``v`` with
+    heading ``b`` (from its neighbour ``neighbor[v, b + 4]``), ``inf`` where there is none,
+    and ``cheapest`` its least entry. A reverse search reads ``v``'s own row instead of one
+    row per neighbour, and sizes its buckets by ``cheapest``."""
     n = neighbor.shape[0]
     cost_in = np.empty((n, 8))
+    cheapest = np.inf
     for v in range(n):
         for b in range(8):
             u = neighbor[v, (b + 4) % 8]
             cost_in[v, b] = cost[u, b] if u >= 0 else np.inf
-    return cost_in
+            cheapest = min(cheapest, cost_in[v, b])
+    return cost_in, cheapest
 
 
 def node_cost_to_go(neighbor, cost, target, blocked) -> np.ndarray:
     """Reverse Dijkstra over nodes alone (no turning rule): a lower bound of :func:`cost_to_go`."""
-    cost_in = incoming_cost(neighbor, cost)
-    return node_cost_to_go_in(neighbor, cost_in, float(cost_in.min()), target, blocked)
+    return node_cost_to_go_in(neighbor, *incoming_cost(neighbor, cost), target, blocked)
 
 
 #: Buckets of the node search's window (:func:`node_cost_to_go_in`), each as wide as the

@@ -28,7 +28,6 @@ import functools
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 
-import numba
 import numpy as np
 
 from . import _search as S
@@ -196,7 +195,6 @@ class Separated:
     decision: Decision
     tables: list
     separation: sep_mod.Separation
-    notes: list[str]
     cands: CandidateSets
 
 
@@ -233,8 +231,7 @@ def _timed_heuristic(mesh, bounds) -> Callable[[int], np.ndarray]:
 
     @functools.cache
     def incoming() -> tuple[np.ndarray, float]:
-        cost_in = S.incoming_cost(mesh.neighbor, mesh.cost)
-        return cost_in, float(cost_in.min())
+        return S.incoming_cost(mesh.neighbor, mesh.cost)
 
     def heuristic(target: int) -> np.ndarray:
         if target not in made:
@@ -509,7 +506,7 @@ def _at_eta(query: Query, cands: CandidateSets, decision: Decision, fly, separat
         cost = sum(cands[i][a].planning_cost for i, a in enumerate(decision.choice)
                    if a is not None)
         if best is None or (pairs, cost) < best[0]:
-            best = ((pairs, cost), Separated(decision, tables, checked, [], cands))
+            best = ((pairs, cost), Separated(decision, tables, checked, cands))
         if not pairs or stop():
             break
         near = [index[u] for v in checked.violations for u in v.uavs]
@@ -564,7 +561,6 @@ def separate_in_space_time(query: Query, cands: CandidateSets, decide: SpaceTime
 
     nodes = sum(len(cands[i][a].nodes) for i, a in enumerate(earliest.choice)
                 if a is not None)
-    lanes = numba.get_num_threads() if nodes >= SPECULATE_NODES else 1
 
     moot = [Flag() for _ in levels]  # set once an earlier ETA is separated
 
@@ -585,7 +581,7 @@ def separate_in_space_time(query: Query, cands: CandidateSets, decide: SpaceTime
 
     # a large team's ETAs on the pool: each thread takes the next ETA when it is free
     best = None
-    for found in S.on_threads(at_eta, range(len(levels)), lanes > 1):
+    for found in S.on_threads(at_eta, range(len(levels)), nodes >= SPECULATE_NODES):
         if found is not None and (best is None or found[0] < best[0]):
             best = found
         if not best[0][0] or stop():

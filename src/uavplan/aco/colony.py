@@ -52,8 +52,7 @@ def cost_to_go_tables(mesh, targets) -> tuple[np.ndarray, np.ndarray]:
     over nodes (turns ignored)."""
     uniq, slot = np.unique(np.asarray(targets, dtype=np.int64), return_inverse=True)
     blocked = np.zeros(mesh.n_nodes, dtype=np.bool_)
-    cost_in = S.incoming_cost(mesh.neighbor, mesh.cost)
-    cheapest = float(cost_in.min())
+    cost_in, cheapest = S.incoming_cost(mesh.neighbor, mesh.cost)
 
     h = np.empty((len(uniq), mesh.n_nodes), dtype=np.float32)
 
