@@ -4,6 +4,7 @@ draws)."""
 from __future__ import annotations
 
 import math
+import os
 
 import naive
 import numpy as np
@@ -11,6 +12,7 @@ import pytest
 from conftest import cost_to_go_tables
 from numba import njit, prange
 
+from uavplan._arrays import sparse_zeros
 from uavplan.aco import AntColonies
 from uavplan.aco import _kernels as K
 from uavplan.mesh import Mesh
@@ -410,3 +412,21 @@ def test_flat_tiles_match_the_twins(lanes, rule, clamp):
         far = flat[:, -1]
         assert np.all(far == np.float32(lo)) if clamp else np.all((far > 0) & (far < lo))
         assert st["summed"].any() == clamp
+
+
+def _resident_mib() -> float:
+    with open("/proc/self/statm") as f:
+        return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 2**20
+
+
+@pytest.mark.skipif(not os.path.exists("/proc/self/statm"), reason="reads /proc")
+def test_pheromone_arrays_take_memory_only_where_written():
+    """The colonies' pheromone is made by ``sparse_zeros``: 512 MiB of zeros, one value
+    written every 4 MiB, take well under a MiB per write (in huge pages, 2 MiB each)."""
+    a = sparse_zeros((2**26, 2), np.float32)
+    before = _resident_mib()
+    a[:: 2**19] = 1.0
+    grown = _resident_mib() - before
+    assert a.dtype == np.float32 and a.shape == (2**26, 2)
+    assert float(a.sum()) == 2 * 2**26 / 2**19
+    assert grown < 16

@@ -8,6 +8,7 @@ import numba
 import numpy as np
 
 from .. import _search as S
+from .._arrays import sparse_zeros
 from ..planners import PlannerResult, Query
 from ..statuses import PlannerStatus
 from ..stop import NEVER, Stop
@@ -195,9 +196,9 @@ class AntColonies:
         if te is not None and self.ids_ == ids:
             self._tau = (te, tp, flat, mesh.nx)
             return te, tp, flat
-        # np.empty: the pages of a flat tile are never touched
-        new = (np.empty((len(ids), n_nodes, 8), dtype=np.float32),
-               np.empty((len(ids), n_nodes), dtype=np.float32),
+        # the pages of a flat tile are never touched
+        new = (sparse_zeros((len(ids), n_nodes, 8), np.float32),
+               sparse_zeros((len(ids), n_nodes), np.float32),
                np.full((len(ids), tiles), self.tau_max, dtype=np.float32))
         if te is not None:
             row = {key: k for k, key in enumerate(self.ids_)}
