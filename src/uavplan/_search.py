@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import itertools
 import os
+import threading
 from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
 
@@ -24,8 +25,8 @@ from numba import njit
 
 from .mesh import allowed_turn
 
-__all__ = ["cost_to_go", "node_cost_to_go", "node_cost_to_go_in", "incoming_cost", "can_reach",
-           "astar_path", "simple_bnb", "on_threads"]
+__all__ = ["cost_to_go", "node_cost_to_go", "node_cost_to_go_in", "node_search_work",
+           "incoming_cost", "can_reach", "astar_path", "simple_bnb", "on_threads"]
 
 
 _POOLS: dict[tuple[int, int], ThreadPoolExecutor] = {}
@@ -216,8 +217,11 @@ def incoming_cost(neighbor, cost):
 
 def node_cost_to_go(neighbor, cost, target, blocked) -> np.ndarray:
     """Reverse Dijkstra over nodes alone (no turning rule): a lower bound of :func:`cost_to_go`."""
-    return node_cost_to_go_in(neighbor, *incoming_cost(neighbor, cost), target, blocked)
+    return node_cost_to_go_in(neighbor, *incoming_cost(neighbor, cost), target, blocked,
+                              node_search_work(neighbor.shape[0]))
 
+
+_WORK = threading.local()
 
 #: Buckets of the node search's window (:func:`node_cost_to_go_in`), each as wide as the
 #: cheapest move: costs up to this many such moves ahead go into buckets, dearer ones
@@ -225,10 +229,23 @@ def node_cost_to_go(neighbor, cost, target, blocked) -> np.ndarray:
 WINDOW_BUCKETS = 256
 
 
+def node_search_work(n_nodes: int) -> tuple:
+    """Scratch arrays of :func:`node_cost_to_go_in` on a mesh of ``n_nodes`` nodes, kept
+    (per thread) for the next search: made afresh, each search's memory came from the
+    system again (100 targets on 501 x 501: 200,000 page faults)."""
+    work = getattr(_WORK, "arrays", None)
+    cap = 8 * n_nodes + 8
+    if work is None or work[0].shape[0] != cap:
+        work = (np.empty(cap), np.empty(cap, dtype=np.int64), np.empty(cap, dtype=np.int64),
+                np.empty(cap), np.empty(cap, dtype=np.int64))
+        _WORK.arrays = work
+    return work
+
+
 @njit(cache=True, nogil=True)
-def node_cost_to_go_in(neighbor, cost_in, cheapest, target, blocked):
+def node_cost_to_go_in(neighbor, cost_in, cheapest, target, blocked, work):
     """:func:`node_cost_to_go` given :func:`incoming_cost`'s table and its least entry
-    ``cheapest`` (made once for many targets).
+    ``cheapest`` (made once for many targets), and :func:`node_search_work`'s scratch.
 
     A Dijkstra whose queue is buckets as wide as the cheapest move (Dial's, with a heap
     for what lies beyond :data:`WINDOW_BUCKETS`): a move out of a bucket always lands in
@@ -240,17 +257,12 @@ def node_cost_to_go_in(neighbor, cost_in, cheapest, target, blocked):
     n = neighbor.shape[0]
     h = np.full(n, np.inf)
     h[target] = 0.0
-    cap = 8 * n + 8
-    keys = np.empty(cap)
-    items = np.empty(cap, dtype=np.int64)
+    # the queue's entries: node, cost, the next one in its bucket (first in, first out)
+    keys, items, node_of, key_of, nxt = work
     if not cheapest > 0.0:
         return _node_search_heap(neighbor, cost_in, target, blocked, h, keys, items)
     width = cheapest * (1.0 - 1e-6)  # below the cheapest move, by far more than rounding
     nb = WINDOW_BUCKETS
-    # the queue's entries: node, cost, the next one in its bucket (first in, first out)
-    node_of = np.empty(cap, dtype=np.int64)
-    key_of = np.empty(cap)
-    nxt = np.empty(cap, dtype=np.int64)
     first = np.full(nb, -1, dtype=np.int64)
     last = np.full(nb, -1, dtype=np.int64)
     node_of[0] = target
