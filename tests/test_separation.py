@@ -194,6 +194,25 @@ def test_a_common_start_is_exempt_only_at_departure():
     assert v.t_from_s > 0.0
 
 
+def test_prepared_pairs_agree_with_the_team_check():
+    """The repair's check of one motion against many (``Prepared``, ``approach_km``) finds
+    the least non-exempt distance the team check finds, shared starts and targets
+    included."""
+    rng = np.random.default_rng(8)
+    sep = 1.0
+    for k in range(40):
+        start, target = rng.uniform(0.0, 6.0, (2, 2))
+        a = random_motion(rng, start=start if k % 2 else None,
+                          target=target if k % 4 > 1 else None)[1]
+        b = random_motion(rng, start=start, target=target)[1]
+        got = S.approach_km(S.Prepared(a, sep), S.Prepared(b, sep))
+        want = S.min_separation_km([a, b], sep)
+        assert (got is None) == (want is None)
+        if got is not None:
+            assert got == pytest.approx(want, abs=S.TOL_KM)
+            assert got == S.closest_approach(a, b, sep).distance_km
+
+
 def test_pair_conflicts_agree_with_dense_sampling():
     rng = np.random.default_rng(4)
     step, sep = 0.01, 1.0

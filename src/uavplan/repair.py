@@ -388,16 +388,21 @@ def _time_team(query, cands, decision, fly, separation_km, before, stop, reroute
     flown = list(flown)
     loops_changed = [False] * n
 
-    timed = [(k, m, _box(m, separation_km)) for k, m in enumerate(before) if m is not None]
+    def prepared(k: int, motion) -> tuple:
+        return k, sep_mod.Prepared(motion, separation_km), _box(motion, separation_km)
+
+    timed = [prepared(k, m) for k, m in enumerate(before) if m is not None]
 
     def clear(k: int, motion) -> bool:
         """Whether ``motion`` keeps the separation from every UAV timed so far (exactly)."""
         box = _box(motion, 0.0)
-        for j, m, b in timed:
+        mine = None
+        for j, other, b in timed:
             if j == k or np.any(box[:2] > b[2:]) or np.any(b[:2] > box[2:]):
                 continue
-            a = sep_mod.closest_approach(motion, m, separation_km)
-            if a is not None and a.distance_km < separation_km - sep_mod.TOL_KM:
+            mine = mine or sep_mod.Prepared(motion, separation_km)
+            d = sep_mod.approach_km(mine, other)
+            if d is not None and d < separation_km - sep_mod.TOL_KM:
                 return False
         return True
 
@@ -468,7 +473,7 @@ def _time_team(query, cands, decision, fly, separation_km, before, stop, reroute
             motion = table.motion(flown[k].trajectory)
         motions[k] = motion
         scheduler.add(k, motion, from_s=hold_s)
-        timed.append((k, motion, _box(motion, separation_km)))
+        timed.append(prepared(k, motion))
     return _retimed(decision, choice, timings), flown, tables, motions, failed
 
 

@@ -80,6 +80,7 @@ separation, or the least distance found so far) are scanned exactly.
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -92,7 +93,8 @@ from ._arrays import grown, grown_rows
 from .smoothing import Trajectory
 
 __all__ = ["Leg", "Approach", "Violation", "Separation", "motion", "mission_motion",
-           "plan_motion", "positions", "track", "closest_approach", "pair_violations",
+           "plan_motion", "positions", "track", "closest_approach", "Prepared", "approach_km",
+           "pair_violations",
            "check_team", "min_separation_km", "after", "window", "TOL_KM", "TOL_S",
            "SHARED_TOL_KM", "MOTION_COLUMNS"]
 
@@ -787,17 +789,57 @@ def _midpoint(ka, kb, t) -> tuple[float, float]:
     return float(p[0]), float(p[1])
 
 
+class Prepared:
+    """A motion made ready to be checked against many others (:func:`approach_km`), for
+    one separation: its kinematics and ends, and, on first use, how long its departure
+    (arrival) stays within the separation of its start (target)."""
+
+    def __init__(self, motion_rows, separation_km: float) -> None:
+        self.kin = _kin(motion_rows)
+        self.separation_km = _check(separation_km)
+        self.dep, self.arr = self.kin[0, 2], self.kin[-1, 2]
+        self.start = self.kin[0, 4:6]
+        self.target = _positions(self.kin, np.array([self.arr]))[0]
+
+    @functools.cached_property
+    def leave_s(self) -> float:
+        return _disc_times(self.kin, self.start[0], self.start[1], self.separation_km)[0]
+
+    @functools.cached_property
+    def enter_s(self) -> float:
+        return _disc_times(self.kin, self.target[0], self.target[1], self.separation_km)[1]
+
+
+def _pair_window(a: Prepared, b: Prepared, shared_tol_km: float) -> tuple[float, float]:
+    """:func:`_windows` of one pair: the non-exempt time they share, ``(lo, hi)``."""
+    lo, hi = min(a.dep, b.dep), min(a.arr, b.arr)
+    if np.hypot(*(a.start - b.start)) <= shared_tol_km:
+        lo = max(min(a.leave_s, b.leave_s), lo)
+    if np.hypot(*(a.target - b.target)) <= shared_tol_km:
+        hi = min(max(a.enter_s, b.enter_s), hi)
+    return lo, hi
+
+
+def approach_km(a: Prepared, b: Prepared, shared_tol_km: float = SHARED_TOL_KM) -> float | None:
+    """:func:`closest_approach`'s distance for two prepared motions (the same separation)."""
+    lo, hi = _pair_window(a, b, shared_tol_km)
+    if lo > hi:
+        return None
+    return float(_scan_min(a.kin, b.kin, lo, hi, np.inf, lo, np.empty((256, 4)))[0])
+
+
 def closest_approach(a, b, separation_km: float | None = None,
                      shared_tol_km: float = SHARED_TOL_KM) -> Approach | None:
     """The least distance between motions ``a`` and ``b`` over the time both exist, exact to
     :data:`TOL_KM`; with ``separation_km``, over their non-exempt time only. ``uavs`` is
     ``(0, 1)``; ``None`` when there is no such time."""
-    ka, kb = _kin(a), _kin(b)
     if separation_km is None:
+        ka, kb = _kin(a), _kin(b)
         lo, hi = min(ka[0, 2], kb[0, 2]), min(ka[-1, 2], kb[-1, 2])
     else:
-        w0, w1 = _windows([ka, kb], _check(separation_km), shared_tol_km)
-        lo, hi = w0[0, 1], w1[0, 1]
+        pa, pb = Prepared(a, separation_km), Prepared(b, separation_km)
+        ka, kb = pa.kin, pb.kin
+        lo, hi = _pair_window(pa, pb, shared_tol_km)
     if lo > hi:
         return None
     d, t = _scan_min(ka, kb, lo, hi, np.inf, lo, np.empty((256, 4)))
