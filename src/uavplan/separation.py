@@ -94,9 +94,8 @@ from .smoothing import Trajectory
 
 __all__ = ["Leg", "Approach", "Violation", "Separation", "motion", "mission_motion",
            "plan_motion", "positions", "track", "closest_approach", "Prepared", "approach_km",
-           "pair_violations",
-           "check_team", "min_separation_km", "after", "window", "TOL_KM", "TOL_S",
-           "SHARED_TOL_KM", "MOTION_COLUMNS"]
+           "pair_violations", "check_team", "min_separation_km", "after", "window", "TOL_KM",
+           "TOL_S", "SHARED_TOL_KM", "MOTION_COLUMNS"]
 
 #: Accuracy of every distance computed here (km).
 TOL_KM = 1e-9
