@@ -25,8 +25,8 @@ from numba import njit
 
 from .mesh import allowed_turn
 
-__all__ = ["cost_to_go", "node_cost_to_go", "node_cost_to_go_in", "node_search_work",
-           "incoming_cost", "can_reach", "astar_path", "simple_bnb", "on_threads"]
+__all__ = ["cost_to_go", "node_cost_to_go", "node_cost_to_go_in", "incoming_cost", "can_reach",
+           "astar_path", "simple_bnb", "on_threads"]
 
 
 _POOLS: dict[tuple[int, int], ThreadPoolExecutor] = {}
@@ -217,8 +217,7 @@ def incoming_cost(neighbor, cost):
 
 def node_cost_to_go(neighbor, cost, target, blocked) -> np.ndarray:
     """Reverse Dijkstra over nodes alone (no turning rule): a lower bound of :func:`cost_to_go`."""
-    return node_cost_to_go_in(neighbor, *incoming_cost(neighbor, cost), target, blocked,
-                              node_search_work(neighbor.shape[0]))
+    return node_cost_to_go_in(neighbor, *incoming_cost(neighbor, cost), target, blocked)
 
 
 _WORK = threading.local()
@@ -229,23 +228,23 @@ _WORK = threading.local()
 WINDOW_BUCKETS = 256
 
 
-def node_search_work(n_nodes: int) -> tuple:
-    """Scratch arrays of :func:`node_cost_to_go_in` on a mesh of ``n_nodes`` nodes, kept
-    (per thread) for the next search: made afresh, each search's memory came from the
-    system again (100 targets on 501 x 501: 200,000 page faults)."""
+def node_cost_to_go_in(neighbor, cost_in, cheapest, target, blocked) -> np.ndarray:
+    """:func:`node_cost_to_go` given :func:`incoming_cost`'s table and its least entry
+    ``cheapest`` (made once for many targets): :func:`_node_search` with the calling
+    thread's scratch arrays, kept for its next search (made afresh, each search's memory
+    came from the system again: 100 targets on 501 x 501, 200,000 page faults)."""
     work = getattr(_WORK, "arrays", None)
-    cap = 8 * n_nodes + 8
+    cap = 8 * neighbor.shape[0] + 8
     if work is None or work[0].shape[0] != cap:
         work = (np.empty(cap), np.empty(cap, dtype=np.int64), np.empty(cap, dtype=np.int64),
                 np.empty(cap), np.empty(cap, dtype=np.int64))
         _WORK.arrays = work
-    return work
+    return _node_search(neighbor, cost_in, cheapest, target, blocked, work)
 
 
 @njit(cache=True, nogil=True)
-def node_cost_to_go_in(neighbor, cost_in, cheapest, target, blocked, work):
-    """:func:`node_cost_to_go` given :func:`incoming_cost`'s table and its least entry
-    ``cheapest`` (made once for many targets), and :func:`node_search_work`'s scratch.
+def _node_search(neighbor, cost_in, cheapest, target, blocked, work):
+    """:func:`node_cost_to_go_in` in the scratch arrays ``work``.
 
     A Dijkstra whose queue is buckets as wide as the cheapest move (Dial's, with a heap
     for what lies beyond :data:`WINDOW_BUCKETS`): a move out of a bucket always lands in

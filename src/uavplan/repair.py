@@ -238,8 +238,7 @@ def _timed_heuristic(mesh, bounds) -> Callable[[int], np.ndarray]:
             h = bounds.get(target)
             if h is None:
                 blocked = np.zeros(mesh.n_nodes, dtype=np.bool_)
-                h = S.node_cost_to_go_in(mesh.neighbor, *incoming(), target, blocked,
-                                         S.node_search_work(mesh.n_nodes))
+                h = S.node_cost_to_go_in(mesh.neighbor, *incoming(), target, blocked)
             made[target] = np.ascontiguousarray(h, dtype=np.float64) * REROUTE_WEIGHT
         return made[target]
 

@@ -58,8 +58,7 @@ def cost_to_go_tables(mesh, targets) -> tuple[np.ndarray, np.ndarray]:
     h = np.empty((len(uniq), mesh.n_nodes), dtype=np.float32)
 
     def search(row: int) -> None:  # each thread writes its own rows
-        h[row] = S.node_cost_to_go_in(mesh.neighbor, cost_in, cheapest, uniq[row], blocked,
-                                      S.node_search_work(mesh.n_nodes))
+        h[row] = S.node_cost_to_go_in(mesh.neighbor, cost_in, cheapest, uniq[row], blocked)
 
     S.on_threads(search, range(len(uniq)), len(uniq) * mesh.n_nodes >= PARALLEL_WORK)
     return np.broadcast_to(h[:, :, None], (*h.shape, 8)), slot.astype(np.int64)
