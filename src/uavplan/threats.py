@@ -30,11 +30,19 @@ def threat_density(x: np.ndarray, y: np.ndarray, threat: ThreatDisc) -> np.ndarr
 
 def density_at(dist_km: np.ndarray, radius_km: float) -> np.ndarray:
     """``g_k`` at points ``dist_km`` from the centre of a threat of radius ``radius_km``
-    (the power taken only inside it)."""
+    (the power taken only inside it).
+
+    The fourth power is a square squared, as numba computes ``x ** 4`` in the kernels
+    (the smoother's, the mesh's): numpy's ``** 4`` calls ``pow``, whose last bit differs
+    between CPUs (a vector library's on AVX-512, the C library's elsewhere), so every cost
+    gets the same bits on every machine and in every kernel.
+    """
     d = dist_km / radius_km
     inside = d < 1.0
     g = np.zeros_like(d)
-    g[inside] = 1.0 / np.maximum(d[inside], 1e-3) ** 4
+    m = np.maximum(d[inside], 1e-3)
+    m *= m
+    g[inside] = 1.0 / (m * m)
     return g
 
 
