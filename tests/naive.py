@@ -982,3 +982,39 @@ def turn_screen(arcs, need, threats, rtol):
         near.append([math.dist(corner, (tx, ty)) < tr + tangent for tx, ty, tr in threats])
     return np.array(tight, dtype=bool), np.array(near, dtype=bool).reshape(len(arcs),
                                                                           len(threats))
+
+
+def mesh_edges(mesh, threats):
+    """``(threat_sum, near, threat_cost, penalty, cost)`` of ``mesh``'s edges with the threat
+    discs ``threats``, in numpy, one threat after another over the nodes of its box (the
+    mesh kernel does the same float operations node by node)."""
+    from uavplan.mesh import DIRS
+    from uavplan.threats import SAMPLE_T, density_at
+
+    h, nx, ny = mesh.spacing_km, mesh.nx, mesh.ny
+    total = np.zeros((mesh.n_nodes, 8))
+    near = np.zeros((mesh.n_nodes, 8), dtype=np.int32)
+    for t in threats:
+        pad = t.radius_km + mesh.keep_out_margin_km + h * np.sqrt(2.0)
+        i0 = max(int(np.floor((t.x_km - pad) / h)), 0)
+        i1 = min(int(np.ceil((t.x_km + pad) / h)), nx - 1)
+        j0 = max(int(np.floor((t.y_km - pad) / h)), 0)
+        j1 = min(int(np.ceil((t.y_km + pad) / h)), ny - 1)
+        if i0 > i1 or j0 > j1:
+            continue
+        ii, jj = np.meshgrid(np.arange(i0, i1 + 1), np.arange(j0, j1 + 1))
+        nodes = (jj * nx + ii).ravel()
+        px = (nodes % nx * h)[:, None, None]
+        py = (nodes // nx * h)[:, None, None]
+        xs = px + SAMPLE_T * (DIRS[:, 0] * h)[:, None]
+        ys = py + SAMPLE_T * (DIRS[:, 1] * h)[:, None]
+        dist = np.hypot(xs - t.x_km, ys - t.y_km)
+        total[nodes] += t.grade * density_at(dist, t.radius_km).sum(axis=2)
+        near[nodes] += (dist < t.radius_km + mesh.keep_out_margin_km).any(axis=2)
+    valid = mesh.neighbor >= 0
+    tc = mesh.step_km * total
+    share = np.where(total > 0.0, 1.0, np.where(near > 0, 0.01, 0.0))
+    penalty = share * mesh.keep_out_per_km * mesh.step_km
+    f = mesh.threat_weight
+    cost = f * tc + (1.0 - f) * mesh.step_km + penalty
+    return (total, near, np.where(valid, tc, np.inf), penalty, np.where(valid, cost, np.inf))

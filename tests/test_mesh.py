@@ -155,3 +155,27 @@ def test_keep_out_margin_covers_the_corner_the_smoother_cuts():
     assert without.cost[n, east] == pytest.approx(0.25)
     inside = with_margin.node_at(5.0, 4.0)  # (5, 4) -> (6, 4) runs inside the threat
     assert with_margin.penalty[inside, east] == pytest.approx(100.0)
+
+
+@pytest.mark.parametrize("parallel", [False, True])
+def test_edge_kernel_matches_the_numpy_twin_bit_for_bit(monkeypatch, parallel):
+    import uavplan.mesh as mesh_mod
+
+    monkeypatch.setattr(mesh_mod, "PARALLEL_REACH", 0 if parallel else 10**12)
+    rng = np.random.default_rng(7)
+    # overlapping threats, some reaching over the edge of the region, on a spacing that is
+    # no power of two; the keep-out term and its margin on
+    threats = [ThreatDisc(*rng.uniform(-2.0, 32.0, 2), rng.uniform(0.5, 6.0),
+                          rng.uniform(0.5, 3.0)) for _ in range(25)]
+    mesh = Mesh(30, 27, 0.7, threats, 0.6, keep_out_per_km=4.0, keep_out_margin_km=0.45)
+    got = (mesh._threat_sum, mesh._near, mesh.threat_cost, mesh.penalty, mesh.cost)
+    for a, b in zip(got, naive.mesh_edges(mesh, threats), strict=True):
+        assert np.array_equal(a, b)
+    assert np.any(mesh._near > 1) and np.any((mesh.penalty > 0) & (mesh.threat_cost == 0))
+    # an update in place: a threat replaced, one added
+    moved = ThreatDisc(15.0, 14.0, 4.0, 2.0)
+    mesh.set_threat(3, moved)
+    mesh.set_threat(None, ThreatDisc(29.5, 1.0, 2.5, 1.5))
+    got = (mesh._threat_sum, mesh._near, mesh.threat_cost, mesh.penalty, mesh.cost)
+    for a, b in zip(got, naive.mesh_edges(mesh, mesh.threats), strict=True):
+        assert np.array_equal(a, b)

@@ -8,9 +8,9 @@ from collections.abc import Sequence
 import numpy as np
 from numba import njit
 
-from .costing import eq3, keep_out_share
+from .costing import MARGIN_SHARE
 from .flight import TurnLimit
-from .threats import SAMPLE_T, ThreatDisc, density_at
+from .threats import SAMPLE_T, ThreatDisc
 
 __all__ = ["DIRS", "DIR_OF", "Mesh", "turn_steps", "allowed_turn", "step_dir"]
 
@@ -44,6 +44,91 @@ def step_dir(a, b, nx):
     return DIR_OF[(b // nx - a // nx + 1) * 3 + b % nx - a % nx + 1]
 
 
+def _rows(threats: Sequence[ThreatDisc]) -> np.ndarray:
+    """Threat discs as ``(x, y, radius, grade)`` rows, in order (what the kernels take)."""
+    rows = [(t.x_km, t.y_km, t.radius_km, t.grade) for t in threats]
+    return np.array(rows, dtype=float).reshape(-1, 4)
+
+
+#: Mesh rows per job of the edge-cost kernel, and the threat reach (nodes summed over the
+#: threats) from which the jobs go on uavplan's threads: below, the pool costs more than
+#: the edges take (about 0.3 microseconds a node and threat).
+EDGE_ROWS = 16
+PARALLEL_REACH = 10_000
+
+
+@njit(cache=True)
+def _neighbors(nx, ny):
+    """``neighbor[n, d]``: the node one step in direction ``d`` from ``n``, -1 outside."""
+    out = np.empty((nx * ny, 8), dtype=np.int32)
+    for j in range(ny):
+        for i in range(nx):
+            for d in range(8):
+                ti, tj = i + DIRS[d, 0], j + DIRS[d, 1]
+                inside = 0 <= ti < nx and 0 <= tj < ny
+                out[j * nx + i, d] = tj * nx + ti if inside else -1
+    return out
+
+
+@njit(cache=True, nogil=True)
+def _edge_rows(j0, j1, nx, h, threats, boxes, margin_km, weight, keep_out, step_km, neighbor,
+               mask, threat_sum, near, threat_cost, penalty, cost):
+    """The edge costs of the nodes ``mask`` marks in rows ``j0..j1 - 1`` (model §2).
+
+    Each threat (rows of ``threats``: x, y, radius, grade), in order, adds to the edges of
+    the nodes in its box (``boxes``: i0, i1, j0, j1, :meth:`Mesh._box`) Eq. 2's sum over
+    the samples :data:`~uavplan.threats.SAMPLE_T` of the edge (before the length factor),
+    ``grade * g`` with ``g`` of :func:`~uavplan.threats.density_at`, into ``threat_sum``,
+    and counts in ``near`` the threats a sample comes within ``radius + margin_km`` of.
+    Then ``threat_cost`` (Eq. 2), ``penalty`` (the keep-out term of
+    :func:`~uavplan.costing.keep_out_share`) and ``cost`` (Eq. 3 plus the penalty) follow,
+    ``inf`` where there is no edge. The float operations are numpy's, in numpy's order
+    (samples summed one after the other).
+    """
+    ns = SAMPLE_T.shape[0]
+    for j in range(j0, j1):
+        py = j * h
+        for k in range(threats.shape[0]):
+            if j < boxes[k, 2] or j > boxes[k, 3]:
+                continue
+            cx, cy, radius, grade = threats[k, 0], threats[k, 1], threats[k, 2], threats[k, 3]
+            for i in range(boxes[k, 0], boxes[k, 1] + 1):
+                n = j * nx + i
+                if not mask[n]:
+                    continue
+                px = i * h
+                for d in range(8):
+                    sx, sy = DIRS[d, 0] * h, DIRS[d, 1] * h
+                    g_sum = 0.0
+                    hit = False
+                    for s in range(ns):
+                        dist = np.hypot(px + SAMPLE_T[s] * sx - cx, py + SAMPLE_T[s] * sy - cy)
+                        q = dist / radius
+                        g = 0.0
+                        if q < 1.0:
+                            m = max(q, 1e-3)
+                            m *= m
+                            g = 1.0 / (m * m)
+                        g_sum += g
+                        hit |= dist < radius + margin_km
+                    threat_sum[n, d] += grade * g_sum
+                    near[n, d] += hit
+        for n in range(j * nx, (j + 1) * nx):
+            if not mask[n]:
+                continue
+            for d in range(8):
+                total = threat_sum[n, d]
+                tc = step_km[d] * total
+                share = 1.0 if total > 0.0 else (MARGIN_SHARE if near[n, d] > 0 else 0.0)
+                pen = share * keep_out * step_km[d]
+                penalty[n, d] = pen
+                if neighbor[n, d] < 0:
+                    threat_cost[n, d] = cost[n, d] = np.inf
+                else:
+                    threat_cost[n, d] = tc
+                    cost[n, d] = weight * tc + (1.0 - weight) * step_km[d] + pen
+
+
 class Mesh:
     """Nodes at ``(i*h, j*h)``, node index ``j * nx + i``, with edge-cost arrays.
 
@@ -53,7 +138,8 @@ class Mesh:
     the keep-out term: ``keep_out_per_km * step_km`` on an edge that samples a point
     inside a threat, a hundredth of that on one that only comes within
     ``keep_out_margin_km`` of one. The arrays are updated in place when a threat is added
-    or changed, so planners holding them see the change.
+    or changed, so planners holding them see the change. ``threats`` are the threat discs
+    and ``threat_rows`` the same as ``(x, y, radius, grade)`` rows, for the kernels.
     """
 
     def __init__(
@@ -75,24 +161,19 @@ class Mesh:
         self.keep_out_per_km = float(keep_out_per_km)
         self.keep_out_margin_km = float(keep_out_margin_km)
         self.threats: list[ThreatDisc] = list(threats)
+        self.threat_rows = _rows(self.threats)
 
         n = np.arange(self.n_nodes)
         self.ix, self.iy = n % self.nx, n // self.nx
-        ti = self.ix[:, None] + DIRS[:, 0]
-        tj = self.iy[:, None] + DIRS[:, 1]
-        inside = (ti >= 0) & (ti < self.nx) & (tj >= 0) & (tj < self.ny)
-        self.neighbor = np.where(inside, tj * self.nx + ti, -1).astype(np.int32)
+        self.neighbor = _neighbors(self.nx, self.ny)
         self.step_km = h * np.hypot(DIRS[:, 0], DIRS[:, 1])
-        self._valid = inside
 
         self._threat_sum = np.zeros((self.n_nodes, 8))
         self._near = np.zeros((self.n_nodes, 8), dtype=np.int32)
         self.threat_cost = np.empty((self.n_nodes, 8))
         self.cost = np.empty((self.n_nodes, 8))
-        self.penalty = np.zeros((self.n_nodes, 8))
-        for t in self.threats:
-            self._accumulate(t, self._reach(t))
-        self._refresh(slice(None))  # every node (a slice: no copies)
+        self.penalty = np.empty((self.n_nodes, 8))
+        self._edges(np.ones(self.n_nodes, dtype=np.bool_), 0, self.ny)
 
     @classmethod
     def from_scenario(cls, scenario, include_popups: bool = False) -> Mesh:
@@ -155,40 +236,39 @@ class Mesh:
         return float(self.cost[nodes[:-1], self.directions(nodes)].sum())
 
     # -- threats ----------------------------------------------------------------------------
-    def _reach(self, t: ThreatDisc) -> np.ndarray:
-        """Nodes with an outgoing edge that can sample inside threat ``t``."""
+    def _box(self, t: ThreatDisc) -> tuple[int, int, int, int]:
+        """The columns ``i0..i1`` and rows ``j0..j1`` of the nodes with an outgoing edge that
+        can sample inside threat ``t`` (empty when ``i0 > i1`` or ``j0 > j1``)."""
         h = self.spacing_km
         pad = t.radius_km + self.keep_out_margin_km + h * np.sqrt(2.0)
-        i0 = max(int(np.floor((t.x_km - pad) / h)), 0)
-        i1 = min(int(np.ceil((t.x_km + pad) / h)), self.nx - 1)
-        j0 = max(int(np.floor((t.y_km - pad) / h)), 0)
-        j1 = min(int(np.ceil((t.y_km + pad) / h)), self.ny - 1)
+        return (max(int(np.floor((t.x_km - pad) / h)), 0),
+                min(int(np.ceil((t.x_km + pad) / h)), self.nx - 1),
+                max(int(np.floor((t.y_km - pad) / h)), 0),
+                min(int(np.ceil((t.y_km + pad) / h)), self.ny - 1))
+
+    def _reach(self, t: ThreatDisc) -> np.ndarray:
+        """Nodes with an outgoing edge that can sample inside threat ``t``."""
+        i0, i1, j0, j1 = self._box(t)
         if i0 > i1 or j0 > j1:
             return np.empty(0, dtype=np.int64)
         ii, jj = np.meshgrid(np.arange(i0, i1 + 1), np.arange(j0, j1 + 1))
         return (jj * self.nx + ii).ravel()
 
-    def _accumulate(self, t: ThreatDisc, nodes: np.ndarray) -> None:
-        """Add threat ``t``'s Eq. 2 sum (before the length factor) to the edges of ``nodes``."""
-        if nodes.size == 0:
-            return
-        h = self.spacing_km
-        px = (self.ix[nodes] * h)[:, None, None]
-        py = (self.iy[nodes] * h)[:, None, None]
-        xs = px + SAMPLE_T * (DIRS[:, 0] * h)[:, None]
-        ys = py + SAMPLE_T * (DIRS[:, 1] * h)[:, None]
-        dist = np.hypot(xs - t.x_km, ys - t.y_km)
-        self._threat_sum[nodes] += t.grade * density_at(dist, t.radius_km).sum(axis=2)
-        self._near[nodes] += (dist < t.radius_km + self.keep_out_margin_km).any(axis=2)
+    def _edges(self, mask: np.ndarray, j0: int, j1: int) -> None:
+        """Recompute the edge costs of the nodes ``mask`` marks in rows ``j0..j1 - 1``, from
+        all threats in order, on uavplan's threads when there is enough of it
+        (:data:`PARALLEL_REACH`); their sums must be zero."""
+        from . import _search as S  # it imports this module
 
-    def _refresh(self, nodes: np.ndarray | slice) -> None:
-        f = self.threat_weight
-        tc = self.step_km * self._threat_sum[nodes]
-        self.threat_cost[nodes] = np.where(self._valid[nodes], tc, np.inf)
-        share = keep_out_share(self._threat_sum[nodes] > 0.0, self._near[nodes] > 0)
-        self.penalty[nodes] = share * self.keep_out_per_km * self.step_km
-        total = eq3(tc, self.step_km, f) + self.penalty[nodes]
-        self.cost[nodes] = np.where(self._valid[nodes], total, np.inf)
+        boxes = np.array([self._box(t) for t in self.threats], dtype=np.int64).reshape(-1, 4)
+        reach = int(np.sum(np.clip(boxes[:, 1] - boxes[:, 0] + 1, 0, None)
+                           * np.clip(boxes[:, 3] - boxes[:, 2] + 1, 0, None)))
+        rows = [(a, min(a + EDGE_ROWS, j1)) for a in range(j0, j1, EDGE_ROWS)]
+        S.on_threads(lambda r: _edge_rows(
+            r[0], r[1], self.nx, self.spacing_km, self.threat_rows, boxes, self.keep_out_margin_km,
+            self.threat_weight, self.keep_out_per_km, self.step_km, self.neighbor, mask,
+            self._threat_sum, self._near, self.threat_cost, self.penalty, self.cost),
+            rows, reach >= PARALLEL_REACH)
 
     def set_threat(self, index: int | None, threat: ThreatDisc) -> np.ndarray:
         """Add a threat (``index=None``) or replace threat ``index``; return the nodes touched.
@@ -202,14 +282,13 @@ class Mesh:
         else:
             nodes = np.union1d(self._reach(self.threats[index]), self._reach(threat))
             self.threats[index] = threat
-        self._threat_sum[nodes] = 0.0
-        self._near[nodes] = 0
-        mask = np.zeros(self.n_nodes, dtype=bool)
-        mask[nodes] = True
-        for t in self.threats:
-            reach = self._reach(t)
-            self._accumulate(t, reach[mask[reach]])
-        self._refresh(nodes)
+        self.threat_rows = _rows(self.threats)
+        if nodes.size:
+            self._threat_sum[nodes] = 0.0
+            self._near[nodes] = 0
+            mask = np.zeros(self.n_nodes, dtype=np.bool_)
+            mask[nodes] = True
+            self._edges(mask, int(nodes.min()) // self.nx, int(nodes.max()) // self.nx + 1)
         return nodes
 
     def in_threat(self, x_km, y_km) -> np.ndarray:

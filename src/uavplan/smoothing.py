@@ -407,12 +407,10 @@ def _polyline_cost(pts, threats, step_km, margin_km, keep_out, weight):
     return threat, fuel, inside, near
 
 
-def _threat_rows(threats, points=None, reach_km: float = 0.0) -> np.ndarray:
-    """Threats as ``(x, y, radius, grade)`` rows, in order; with ``points``, only those that
-    come within ``reach_km`` of their bounding box."""
-    rows = np.array([[t.x_km, t.y_km, t.radius_km, t.grade] for t in threats],
-                    dtype=float).reshape(-1, 4)
-    if points is not None and len(rows):
+def _rows_near(rows: np.ndarray, points: np.ndarray, reach_km: float) -> np.ndarray:
+    """The threat rows (``(x, y, radius, grade)``, in order) that come within ``reach_km``
+    of the bounding box of ``points``."""
+    if len(rows):
         centre = rows[:, :2]
         gap = np.maximum(0.0, np.maximum(points.min(axis=0) - centre,
                                          centre - points.max(axis=0)))
@@ -438,7 +436,7 @@ def flown_cost(path, mesh) -> FlownCost:
     pts = np.ascontiguousarray(pts)
     f = mesh.threat_weight
     threat, fuel, inside, near = _polyline_cost(
-        pts, _threat_rows(mesh.threats), mesh.spacing_km, mesh.keep_out_margin_km,
+        pts, mesh.threat_rows, mesh.spacing_km, mesh.keep_out_margin_km,
         mesh.keep_out_per_km, f)
     if isinstance(path, Trajectory):
         fuel = path.length_km
@@ -605,7 +603,7 @@ def shortcut(points, mesh, radius_km: float, keep_first_leg: bool = False) -> np
                     or np.dot(u, w) <= 0:
                 break
             first_hop += 1
-    threats = _threat_rows(mesh.threats, pts, mesh.keep_out_margin_km)
+    threats = _rows_near(mesh.threat_rows, pts, mesh.keep_out_margin_km)
     kept = _shortcut(pts, threats, float(mesh.spacing_km), float(mesh.keep_out_margin_km),
                      float(mesh.keep_out_per_km), float(mesh.threat_weight), float(radius_km),
                      int(first_hop))
