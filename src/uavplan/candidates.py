@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import copy
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -22,17 +23,17 @@ from .costing import eq3, keep_out_share
 from .flight import FlownPath, TurnLimit
 from .mesh import Mesh
 from .results import Candidate
-from .smoothing import flown_cost, smooth_path
+from .smoothing import flown_cost, shortcut, smooth_path
 from .threats import segment_near, segment_threat_cost
 
 __all__ = ["make_candidate", "CandidateSets", "PARALLEL_NODES"]
 
-#: A plan's first candidates are made on uavplan's threads when their paths have this many
-#: nodes in all: below, a candidate is mostly Python, and threads cost more than its
-#: shortcut saves (measured per plan: crowded maps, about 2,000 nodes, 11 ms on one
-#: thread and 14 ms on two; 20 UAVs, 14,000 nodes, even; 50 UAVs, 50,000 nodes, 0.24 s
-#: and 0.17-0.25 s; 100 UAVs, 150,000 nodes, 2.4 s and 1.3 s).
-PARALLEL_NODES = 30_000
+#: The shortcuts of a plan's first candidates are taken on uavplan's threads when their
+#: paths have this many nodes in all; below, waking the pool costs more than it saves
+#: (medians of 7 per plan: crowded maps, about 2,000 nodes, 4-5 ms on one thread and
+#: 6-7 ms on two; 10 UAVs, 5,500 nodes, 11 ms and 10-11 ms; 20 UAVs, 14,000 nodes,
+#: 29-30 ms and 23-27 ms).
+PARALLEL_NODES = 8_000
 
 
 def make_candidate(
@@ -58,56 +59,83 @@ def make_candidate(
     A plain radius (km) gives a candidate with no flight: its waypoints filleted at that
     radius, ranked by the mesh path's planning cost.
     """
-    nodes = np.asarray(nodes, dtype=np.int64)
-    node_pts = mesh.xy(nodes).astype(float)
-    dirs = mesh.directions(nodes)
-    edge_threat = mesh.threat_cost[nodes[:-1], dirs]
-    threat = float(edge_threat.sum())
-    length = float(mesh.step_km[dirs].sum())
-    inside = float(mesh.step_km[dirs][edge_threat > 0].sum())
-    penalty = float(mesh.penalty[nodes[:-1], dirs].sum())
-    head = [np.asarray(q, dtype=float) for q in prefix_km]
-    if head and np.all(np.abs(head[-1] - node_pts[0]) <= 1e-9):
-        head.pop()
-    pts = [*head, *node_pts]
-    legs = list(zip(pts[: len(head)], pts[1 : len(head) + 1], strict=True))
-    if np.any(np.abs(node_pts[-1] - target_km) > 1e-9):
-        pts.append(np.asarray(target_km, dtype=float))
-        legs.append((pts[-2], pts[-1]))
-    if legs:
-        p, q = np.array([a for a, _ in legs]), np.array([b for _, b in legs])
-        leg_threat = segment_threat_cost(p, q, mesh.threats)
-        leg_len = np.hypot(*(q - p).T)
-        threat += float(leg_threat.sum())
-        length += float(leg_len.sum())
-        inside += float(leg_len[leg_threat > 0].sum())
-        near = segment_near(p, q, mesh.threats, mesh.keep_out_margin_km)
-        rate = keep_out_share(leg_threat > 0, near)
-        penalty += float((rate * leg_len).sum()) * mesh.keep_out_per_km
-    pts = np.array(pts)
-    flight, fastest, flown = None, math.inf, None
-    if isinstance(turn, TurnLimit):
-        flight = FlownPath.plan(pts, mesh, turn, shortcuts, keep_first_leg)
-        traj = flight.top_trajectory
-        if turn.speed_dependent:
-            fastest = flight.fastest_flyable_mps(mesh.threats)
-        if shortcuts:
-            flown = flown_cost(traj, mesh).planning
-    else:
-        traj = smooth_path(pts, turn)
-    return Candidate(
-        nodes=nodes,
-        waypoints_km=pts,
-        length_km=length,
-        cost=eq3(threat, length, mesh.threat_weight),
-        threat=threat,
-        trajectory=traj,
-        inside_km=inside,
-        penalty=penalty,
-        flight=flight,
-        fastest_flyable_mps=fastest,
-        flown_planning_cost=flown,
-    )
+    return _Waypoints.of(mesh, nodes, prefix_km, target_km).candidate(
+        mesh, turn, shortcuts, keep_first_leg)
+
+
+@dataclass(frozen=True)
+class _Waypoints:
+    """A mesh path's waypoints (its prefix and exact target kept) and their Eq. 2-3 sums:
+    the first half of :func:`make_candidate`."""
+
+    nodes: np.ndarray
+    pts: np.ndarray
+    threat: float
+    length: float
+    inside: float
+    penalty: float
+
+    @classmethod
+    def of(cls, mesh: Mesh, nodes, prefix_km, target_km) -> _Waypoints:
+        nodes = np.asarray(nodes, dtype=np.int64)
+        node_pts = mesh.xy(nodes).astype(float)
+        dirs = mesh.directions(nodes)
+        edge_threat = mesh.threat_cost[nodes[:-1], dirs]
+        threat = float(edge_threat.sum())
+        length = float(mesh.step_km[dirs].sum())
+        inside = float(mesh.step_km[dirs][edge_threat > 0].sum())
+        penalty = float(mesh.penalty[nodes[:-1], dirs].sum())
+        head = [np.asarray(q, dtype=float) for q in prefix_km]
+        if head and np.all(np.abs(head[-1] - node_pts[0]) <= 1e-9):
+            head.pop()
+        pts = [*head, *node_pts]
+        legs = list(zip(pts[: len(head)], pts[1 : len(head) + 1], strict=True))
+        if np.any(np.abs(node_pts[-1] - target_km) > 1e-9):
+            pts.append(np.asarray(target_km, dtype=float))
+            legs.append((pts[-2], pts[-1]))
+        if legs:
+            p, q = np.array([a for a, _ in legs]), np.array([b for _, b in legs])
+            leg_threat = segment_threat_cost(p, q, mesh.threats)
+            leg_len = np.hypot(*(q - p).T)
+            threat += float(leg_threat.sum())
+            length += float(leg_len.sum())
+            inside += float(leg_len[leg_threat > 0].sum())
+            near = segment_near(p, q, mesh.threats, mesh.keep_out_margin_km)
+            rate = keep_out_share(leg_threat > 0, near)
+            penalty += float((rate * leg_len).sum()) * mesh.keep_out_per_km
+        return cls(nodes, np.array(pts), threat, length, inside, penalty)
+
+    def candidate(self, mesh: Mesh, turn: TurnLimit | float, shortcuts: bool,
+                  keep_first_leg: bool, kept: np.ndarray | None = None) -> Candidate:
+        """The candidate flown on these waypoints (:func:`make_candidate`); ``kept`` are
+        the waypoints the shortcut keeps (:func:`uavplan.smoothing.shortcut`) when the
+        caller has them already."""
+        flight, fastest, flown = None, math.inf, None
+        if isinstance(turn, TurnLimit):
+            if kept is None:
+                flight = FlownPath.plan(self.pts, mesh, turn, shortcuts, keep_first_leg)
+            else:
+                flight = FlownPath(self.pts, kept, turn)
+            traj = flight.top_trajectory
+            if turn.speed_dependent:
+                fastest = flight.fastest_flyable_mps(mesh.threats)
+            if shortcuts:
+                flown = flown_cost(traj, mesh).planning
+        else:
+            traj = smooth_path(self.pts, turn)
+        return Candidate(
+            nodes=self.nodes,
+            waypoints_km=self.pts,
+            length_km=self.length,
+            cost=eq3(self.threat, self.length, mesh.threat_weight),
+            threat=self.threat,
+            trajectory=traj,
+            inside_km=self.inside,
+            penalty=self.penalty,
+            flight=flight,
+            fastest_flyable_mps=fastest,
+            flown_planning_cost=flown,
+        )
 
 
 class CandidateSets:
@@ -129,12 +157,24 @@ class CandidateSets:
         self.limits = list(limits)
         self.shortcuts = bool(shortcuts)
         self.headed = list(headed)
-        jobs = [(i, q) for i, qs in enumerate(paths) for q in qs]
-        made = S.on_threads(lambda job: self._make(*job), jobs,
-                            sum(len(q) for _, q in jobs) >= PARALLEL_NODES)
+        jobs = [(i, _Waypoints.of(mesh, q, self.prefixes[i], self.targets_km[i]))
+                for i, qs in enumerate(paths) for q in qs]
+        # the shortcuts first, all at once: on the pool they are kernels that release the
+        # GIL, where whole candidates were mostly Python waiting for it
+        kept = S.on_threads(self._shortcut, jobs,
+                            sum(len(w.nodes) for _, w in jobs) >= PARALLEL_NODES)
         self.sets: list[list[Candidate]] = [[] for _ in paths]
-        for (i, _), c in zip(jobs, made, strict=True):
-            self.sets[i].append(c)
+        for (i, w), k in zip(jobs, kept, strict=True):
+            self.sets[i].append(w.candidate(mesh, self.limits[i], self.shortcuts,
+                                            self.headed[i], k))
+
+    def _shortcut(self, job: tuple[int, _Waypoints]) -> np.ndarray | None:
+        """Which of the waypoints ``w`` UAV ``i``'s flight keeps (``job = (i, w)``,
+        :func:`~uavplan.smoothing.shortcut`), or ``None`` when they are not shortcut."""
+        i, w = job
+        if not (self.shortcuts and isinstance(self.limits[i], TurnLimit)):
+            return None
+        return shortcut(w.pts, self.mesh, self.limits[i].planning_radius_km, self.headed[i])
 
     def _make(self, i: int, nodes, shortcuts: bool | None = None) -> Candidate:
         return make_candidate(self.mesh, nodes, self.prefixes[i], self.targets_km[i],
