@@ -263,8 +263,8 @@ class AntColonies:
             heur = K.HEUR_COST_TO_GO
             if ctg is None:
                 ctg, ctg_slot = cost_to_go_tables(mesh, targets)
-            finite = mesh.cost[np.isfinite(mesh.cost)]
-            c0 = float(finite.min()) if finite.size else 0.0
+            c0 = float(mesh.cost.min())  # the cheapest edge (a missing one is inf)
+            c0 = c0 if np.isfinite(c0) else 0.0
             eps = self.explore * (c0 if c0 > 0 else mesh.spacing_km * 1e-3)
             gap = mesh.xy(starts) - mesh.xy(targets)
             shortest = int(np.hypot(gap[:, 0], gap[:, 1]).max() / mesh.spacing_km)
