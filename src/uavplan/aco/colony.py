@@ -18,8 +18,10 @@ __all__ = ["ColonyResult", "AntColonies", "step_cap", "cost_to_go_tables"]
 
 #: Ant-steps (counted at the step cap) one kernel call may walk at most: a few ms of work
 #: (the ants walk far fewer steps than the cap), so that a deadline is kept and the lanes'
-#: threads, woken at every call, are not woken too often (a crowded solve: 4 calls).
-STEP_BUDGET = 1_000_000
+#: threads, woken at every call, are not woken too often (a crowded solve: one call; at
+#: half this budget it took two, and its speed-up on two threads was 1.42-1.66x instead
+#: of 1.69-1.72x).
+STEP_BUDGET = 2_000_000
 
 _RULES = {
     "below-mean": K.RULE_BELOW_MEAN,
