@@ -257,7 +257,7 @@ class Mesh:
     def _edges(self, mask: np.ndarray, j0: int, j1: int) -> None:
         """Recompute the edge costs of the nodes ``mask`` marks in rows ``j0..j1 - 1``, from
         all threats in order, on uavplan's threads when there is enough of it
-        (:data:`PARALLEL_REACH`); their sums must be zero."""
+        (:data:`PARALLEL_REACH`); their ``_threat_sum`` and ``_near`` must be zero."""
         from . import _search as S  # it imports this module
 
         boxes = np.array([self._box(t) for t in self.threats], dtype=np.int64).reshape(-1, 4)
