@@ -245,3 +245,35 @@ def test_other_priority_orders_clear_shared_nodes(monkeypatch):
     assert with_orders.shared_nodes == 0
     cost = [sum(u.chosen.planning_cost for u in p.uavs) for p in (with_orders, without)]
     assert cost[0] < cost[1] + sc.planner.conflict_cost * without.shared_nodes
+
+
+@pytest.mark.parametrize("pool", [False, True])
+def test_candidate_sets_are_make_candidate_on_or_off_the_pool(monkeypatch, pool):
+    from uavplan import candidates as C
+    from uavplan.flight import TurnLimit
+
+    monkeypatch.setattr(C, "PARALLEL_NODES", 0 if pool else 10**12)
+    sc = crossing_scenario(2)
+    plan = plan_team(sc, seed=1)
+    mesh = Mesh.from_scenario(sc)
+    paths = [[c.nodes for c in u.candidates] for u in plan.uavs]
+    prefixes = [(u.start_km,) for u in sc.uavs]
+    targets = [u.target_km for u in sc.uavs]
+    limits = [TurnLimit.of(u) for u in sc.uavs]
+    headed = [k % 2 == 1 for k in range(len(sc.uavs))]  # some keep their first leg
+    sets = C.CandidateSets(mesh, paths, prefixes, targets, limits, True, headed)
+    shortened = 0
+    for i, qs in enumerate(paths):
+        assert len(sets[i]) == len(qs)
+        for q, got in zip(qs, sets[i], strict=True):
+            want = C.make_candidate(mesh, q, prefixes[i], targets[i], limits[i], True,
+                                    headed[i])
+            assert np.array_equal(got.waypoints_km, want.waypoints_km)
+            assert np.array_equal(got.flight.kept, want.flight.kept)
+            assert (got.cost, got.threat, got.length_km, got.penalty, got.inside_km) == (
+                want.cost, want.threat, want.length_km, want.penalty, want.inside_km)
+            assert got.flown_planning_cost == want.flown_planning_cost
+            assert got.fastest_flyable_mps == want.fastest_flyable_mps
+            assert got.trajectory.length_km == want.trajectory.length_km
+            shortened += len(got.flight.kept) < len(got.waypoints_km)
+    assert shortened  # the shortcuts did drop waypoints
