@@ -98,7 +98,8 @@ def test_paper_mesh_shape_and_moves(paper_mesh):
     assert m.node_at(6.4, 19.6) == m.node_at(6, 20)  # snapped to the nearest node
     assert sorted(np.round(m.step_km, 12)) == sorted([1.0] * 4 + [round(math.sqrt(2), 12)] * 4)
     # no move leaves the region; every move that stays inside exists
-    ix, iy = m.ix[:, None] + DIRS[:, 0], m.iy[:, None] + DIRS[:, 1]
+    n = np.arange(m.n_nodes)[:, None]
+    ix, iy = n % m.nx + DIRS[:, 0], n // m.nx + DIRS[:, 1]
     inside = (ix >= 0) & (ix < m.nx) & (iy >= 0) & (iy < m.ny)
     assert np.array_equal(m.neighbor >= 0, inside)
     assert np.array_equal(m.neighbor[inside], (iy * m.nx + ix)[inside])

@@ -163,8 +163,6 @@ class Mesh:
         self.threats: list[ThreatDisc] = list(threats)
         self.threat_rows = _rows(self.threats)
 
-        n = np.arange(self.n_nodes)
-        self.ix, self.iy = n % self.nx, n // self.nx
         self.neighbor = _neighbors(self.nx, self.ny)
         self.step_km = h * np.hypot(DIRS[:, 0], DIRS[:, 1])
 
