@@ -749,34 +749,6 @@ def track(motion_rows, step_s: float = 1.0) -> np.ndarray:
     return np.column_stack([t, positions(m, t)])
 
 
-def _windows(kins: list[np.ndarray], separation_km: float, shared_tol_km: float):
-    """Per pair, the non-exempt time they share: ``(lo, hi)`` matrices (``lo > hi``: none)."""
-    dep = np.array([k[0, 2] for k in kins])
-    arr = np.array([k[-1, 2] for k in kins])
-    start = np.array([k[0, 4:6] for k in kins])
-    target = np.array([_positions(k, np.array([k[-1, 2]]))[0] for k in kins])
-    n = len(kins)
-
-    def shared(p):
-        near = np.hypot(*(p[:, None, :] - p[None, :, :]).transpose(2, 0, 1)) <= shared_tol_km
-        return near & ~np.eye(n, dtype=bool)
-
-    def disc_time(u, centre, which):
-        return _disc_times(kins[u], centre[0], centre[1], separation_km)[which]
-
-    # the disc times only of the UAVs that share their start (target) with another
-    same_start, same_target = shared(start), shared(target)
-    leave = np.array([disc_time(u, start[u], 0) if same_start[u].any() else np.inf
-                      for u in range(n)])
-    enter = np.array([disc_time(u, target[u], 1) if same_target[u].any() else -np.inf
-                      for u in range(n)])
-    lo = np.where(same_start, np.minimum.outer(leave, leave), -np.inf)
-    hi = np.where(same_target, np.maximum.outer(enter, enter), np.inf)
-    lo = np.maximum(lo, np.minimum.outer(dep, dep))
-    hi = np.minimum(hi, np.minimum.outer(arr, arr))
-    return lo, hi
-
-
 def _check(separation_km: float) -> float:
     if not separation_km > 0 or not math.isfinite(separation_km):
         raise ValueError(f"separation_km must be positive: {separation_km}")
@@ -819,6 +791,32 @@ def _pair_window(a: Prepared, b: Prepared, shared_tol_km: float) -> tuple[float,
     return lo, hi
 
 
+def _windows(preps: list[Prepared], shared_tol_km: float):
+    """Per pair, the non-exempt time they share: ``(lo, hi)`` matrices (``lo > hi``: none);
+    :func:`_pair_window` of every pair at once."""
+    dep = np.array([p.dep for p in preps])
+    arr = np.array([p.arr for p in preps])
+    start = np.array([p.start for p in preps])
+    target = np.array([p.target for p in preps])
+    n = len(preps)
+
+    def shared(p):
+        near = np.hypot(*(p[:, None, :] - p[None, :, :]).transpose(2, 0, 1)) <= shared_tol_km
+        return near & ~np.eye(n, dtype=bool)
+
+    # the disc times only of the UAVs that share their start (target) with another
+    same_start, same_target = shared(start), shared(target)
+    leave = np.array([p.leave_s if same_start[u].any() else np.inf
+                      for u, p in enumerate(preps)])
+    enter = np.array([p.enter_s if same_target[u].any() else -np.inf
+                      for u, p in enumerate(preps)])
+    lo = np.where(same_start, np.minimum.outer(leave, leave), -np.inf)
+    hi = np.where(same_target, np.maximum.outer(enter, enter), np.inf)
+    lo = np.maximum(lo, np.minimum.outer(dep, dep))
+    hi = np.minimum(hi, np.minimum.outer(arr, arr))
+    return lo, hi
+
+
 def approach_km(a: Prepared, b: Prepared, shared_tol_km: float = SHARED_TOL_KM) -> float | None:
     """:func:`closest_approach`'s distance for two prepared motions (the same separation)."""
     lo, hi = _pair_window(a, b, shared_tol_km)
@@ -857,11 +855,12 @@ def pair_violations(a, b, separation_km: float,
     """Every conflict of motions ``a`` and ``b`` (``uavs`` ``(0, 1)``), scanning their whole
     shared time without pruning."""
     sep = _check(separation_km)
-    kins = [_kin(a), _kin(b)]
-    lo, hi = _windows(kins, sep, shared_tol_km)
-    if lo[0, 1] > hi[0, 1]:
+    pa, pb = Prepared(a, sep), Prepared(b, sep)
+    kins = [pa.kin, pb.kin]
+    lo, hi = _pair_window(pa, pb, shared_tol_km)
+    if lo > hi:
         return []
-    segs, n = _scan_violations(kins[0], kins[1], lo[0, 1], hi[0, 1], sep - TOL_KM,
+    segs, n = _scan_violations(kins[0], kins[1], lo, hi, sep - TOL_KM,
                                np.empty((8, 4)), 0, np.empty((256, 4)), np.empty(64))
     found = np.column_stack([np.zeros((n, 1)), np.ones((n, 1)), segs[:n]])
     return _violations(kins, found, (0, 1))
@@ -873,11 +872,12 @@ def _team(motions, separation_km, ids, shared_tol_km, find_violations: bool):
     if len(names) != len(motions):
         raise ValueError(f"{len(names)} ids for {len(motions)} motions")
     flying = [k for k, m in enumerate(motions) if m is not None]
-    kins = [_kin(motions[k]) for k in flying]
+    preps = [Prepared(motions[k], sep) for k in flying]
+    kins = [p.kin for p in preps]
     names = [names[k] for k in flying]
     if len(kins) < 2:
         return [], None
-    lo, hi = _windows(kins, sep, shared_tol_km)
+    lo, hi = _windows(preps, shared_tol_km)
     off = np.concatenate([[0], np.cumsum([len(k) for k in kins])]).astype(np.int64)
     kin = np.ascontiguousarray(np.concatenate(kins))
     t0 = float(min(k[0, 2] for k in kins))
